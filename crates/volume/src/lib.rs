@@ -1,0 +1,392 @@
+//! Voxel grids for translucentvr: the readers of every volume format we take
+//! (the seed's descriptor, NRRD, MetaImage, VTK image data, NIfTI-1, raw with
+//! dims in the name), the stored values kept as read, their statistics and
+//! histogram, and the normalisation to densities in `[0, 1]` that DESIGN.md
+//! fixes: `d = clamp((v − lo)/(hi − lo), 0, 1)`.
+
+use std::path::{Path, PathBuf};
+pub use tvr_error::{FileError, Result};
+
+mod read;
+pub use read::read_volume;
+
+/// The stored type of one voxel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VoxelType {
+    /// unsigned 8-bit
+    U8,
+    /// signed 8-bit
+    I8,
+    /// unsigned 16-bit
+    U16,
+    /// signed 16-bit
+    I16,
+    /// unsigned 32-bit
+    U32,
+    /// signed 32-bit
+    I32,
+    /// IEEE-754 single
+    F32,
+    /// IEEE-754 double
+    F64,
+}
+
+impl VoxelType {
+    /// The name `tvr info` prints (NumPy-style).
+    pub fn name(self) -> &'static str {
+        match self {
+            VoxelType::U8 => "uint8",
+            VoxelType::I8 => "int8",
+            VoxelType::U16 => "uint16",
+            VoxelType::I16 => "int16",
+            VoxelType::U32 => "uint32",
+            VoxelType::I32 => "int32",
+            VoxelType::F32 => "float32",
+            VoxelType::F64 => "float64",
+        }
+    }
+
+    /// Bytes per voxel.
+    pub fn size(self) -> usize {
+        match self {
+            VoxelType::U8 | VoxelType::I8 => 1,
+            VoxelType::U16 | VoxelType::I16 => 2,
+            VoxelType::U32 | VoxelType::I32 | VoxelType::F32 => 4,
+            VoxelType::F64 => 8,
+        }
+    }
+}
+
+/// The stored values of a volume, as read (already in native byte order).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Samples {
+    /// unsigned 8-bit
+    U8(Vec<u8>),
+    /// signed 8-bit
+    I8(Vec<i8>),
+    /// unsigned 16-bit
+    U16(Vec<u16>),
+    /// signed 16-bit
+    I16(Vec<i16>),
+    /// unsigned 32-bit
+    U32(Vec<u32>),
+    /// signed 32-bit
+    I32(Vec<i32>),
+    /// single float
+    F32(Vec<f32>),
+    /// double float
+    F64(Vec<f64>),
+}
+
+macro_rules! each_samples {
+    ($s:expr, $v:ident => $body:expr) => {
+        match $s {
+            Samples::U8($v) => $body,
+            Samples::I8($v) => $body,
+            Samples::U16($v) => $body,
+            Samples::I16($v) => $body,
+            Samples::U32($v) => $body,
+            Samples::I32($v) => $body,
+            Samples::F32($v) => $body,
+            Samples::F64($v) => $body,
+        }
+    };
+}
+
+impl Samples {
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        each_samples!(self, v => v.len())
+    }
+
+    /// True when there are no voxels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The stored type.
+    pub fn voxel_type(&self) -> VoxelType {
+        match self {
+            Samples::U8(_) => VoxelType::U8,
+            Samples::I8(_) => VoxelType::I8,
+            Samples::U16(_) => VoxelType::U16,
+            Samples::I16(_) => VoxelType::I16,
+            Samples::U32(_) => VoxelType::U32,
+            Samples::I32(_) => VoxelType::I32,
+            Samples::F32(_) => VoxelType::F32,
+            Samples::F64(_) => VoxelType::F64,
+        }
+    }
+
+    /// Voxel `i` as a double.
+    pub fn get(&self, i: usize) -> f64 {
+        each_samples!(self, v => v[i] as f64)
+    }
+
+    /// Calls `f` on every voxel, as doubles, in storage order.
+    pub fn for_each(&self, mut f: impl FnMut(f64)) {
+        each_samples!(self, v => v.iter().for_each(|&x| f(x as f64)))
+    }
+}
+
+/// Stored minimum, maximum and mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stats {
+    /// smallest stored value
+    pub min: f64,
+    /// largest stored value
+    pub max: f64,
+    /// mean of the stored values
+    pub mean: f64,
+}
+
+/// A voxel grid: dims, spacing and the stored values, `i` (x) fastest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Volume {
+    /// Voxels along x, y, z.
+    pub dims: [usize; 3],
+    /// `|spacing|` between voxel centres, in the file's units.
+    pub spacing: [f64; 3],
+    /// Physical size before normalisation: the descriptor's `sizex…`
+    /// (default: the dims), or dims × spacing for the other formats.
+    pub extent: [f64; 3],
+    /// The stored values.
+    pub samples: Samples,
+    /// The file it was read from (for messages).
+    pub path: PathBuf,
+}
+
+/// Densities in `[0, 1]`, one `f32` per voxel, `i` fastest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Densities {
+    /// Voxels along x, y, z.
+    pub dims: [usize; 3],
+    /// One density per voxel.
+    pub data: Vec<f32>,
+}
+
+impl Densities {
+    /// Density of voxel `(i, j, k)`.
+    #[inline]
+    pub fn at(&self, i: usize, j: usize, k: usize) -> f32 {
+        self.data[i + self.dims[0] * (j + self.dims[1] * k)]
+    }
+}
+
+impl Volume {
+    /// A volume from values in memory (procedural volumes, tests).
+    pub fn from_samples(
+        dims: [usize; 3],
+        spacing: [f64; 3],
+        samples: Samples,
+        path: impl AsRef<Path>,
+    ) -> Result<Volume> {
+        let path = path.as_ref();
+        let n = voxel_count(dims, path)?;
+        if samples.len() != n {
+            return Err(FileError::new(
+                path,
+                format!("{} voxels given, dims need {n}", samples.len()),
+            ));
+        }
+        let extent = [
+            dims[0] as f64 * spacing[0],
+            dims[1] as f64 * spacing[1],
+            dims[2] as f64 * spacing[2],
+        ];
+        Ok(Volume {
+            dims,
+            spacing,
+            extent,
+            samples,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The stored type.
+    pub fn voxel_type(&self) -> VoxelType {
+        self.samples.voxel_type()
+    }
+
+    /// Stored min, max and mean; an error names the file if a value is NaN
+    /// or infinite.
+    pub fn stats(&self) -> Result<Stats> {
+        let (mut lo, mut hi, mut sum) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+        let mut bad = false;
+        self.samples.for_each(|v| {
+            if !v.is_finite() {
+                bad = true;
+            }
+            lo = lo.min(v);
+            hi = hi.max(v);
+            sum += v;
+        });
+        if bad {
+            return Err(FileError::new(
+                &self.path,
+                "holds a NaN or infinite voxel value",
+            ));
+        }
+        let n = self.samples.len().max(1) as f64;
+        Ok(Stats {
+            min: lo,
+            max: hi,
+            mean: sum / n,
+        })
+    }
+
+    /// A histogram of the stored values over `[min, max]` in `bins` bins.
+    pub fn histogram(&self, bins: usize) -> Result<Vec<u64>> {
+        let st = self.stats()?;
+        let mut h = vec![0u64; bins.max(1)];
+        let width = st.max - st.min;
+        let nb = h.len();
+        self.samples.for_each(|v| {
+            let b = if width > 0.0 {
+                (((v - st.min) / width) * nb as f64) as usize
+            } else {
+                0
+            };
+            h[b.min(nb - 1)] += 1;
+        });
+        Ok(h)
+    }
+
+    /// The default normalisation range in stored units: `0..255` for
+    /// unsigned 8-bit data, the data's own min..max for every other type.
+    pub fn default_range(&self) -> Result<(f64, f64)> {
+        match self.samples {
+            Samples::U8(_) => {
+                self.stats()?; // never fails for u8, kept for symmetry
+                Ok((0.0, 255.0))
+            }
+            _ => {
+                let st = self.stats()?;
+                Ok((st.min, st.max))
+            }
+        }
+    }
+
+    /// Densities `d = clamp((v − lo)/(hi − lo), 0, 1)`, with `hi = lo`
+    /// giving 0; `range` overrides the default range.
+    pub fn densities(&self, range: Option<(f64, f64)>) -> Result<Densities> {
+        let (lo, hi) = match range {
+            Some(r) => {
+                self.stats()?;
+                r
+            }
+            None => self.default_range()?,
+        };
+        let n = self.samples.len();
+        let mut data = Vec::new();
+        data.try_reserve_exact(n).map_err(|_| {
+            FileError::new(&self.path, format!("cannot allocate densities for {n} voxels"))
+        })?;
+        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+        self.samples
+            .for_each(|v| data.push(((v - lo) * scale).clamp(0.0, 1.0) as f32));
+        Ok(Densities {
+            dims: self.dims,
+            data,
+        })
+    }
+
+    /// Mirrors the volume along z (`flipped` in the seed's config).
+    pub fn flip_z(&mut self) {
+        let [nx, ny, nz] = self.dims;
+        let slab = nx * ny;
+        each_samples!(&mut self.samples, v => {
+            for k in 0..nz / 2 {
+                let (a, b) = v.split_at_mut((nz - 1 - k) * slab);
+                a[k * slab..(k + 1) * slab].swap_with_slice(&mut b[..slab]);
+            }
+        });
+    }
+
+    /// Physical size `s`, scaled so that `max(s) = 1` (DESIGN: the box is
+    /// `[−s/2, s/2]`).
+    pub fn normalised_size(&self) -> [f64; 3] {
+        let m = self.extent.iter().cloned().fold(0.0f64, f64::max);
+        if m > 0.0 {
+            [self.extent[0] / m, self.extent[1] / m, self.extent[2] / m]
+        } else {
+            [1.0, 1.0, 1.0]
+        }
+    }
+}
+
+/// `nx·ny·nz`, or an error naming `path` when a dim is zero or the product
+/// overflows or exceeds what can be allocated.
+pub fn voxel_count(dims: [usize; 3], path: &Path) -> Result<usize> {
+    if dims.contains(&0) {
+        return Err(FileError::new(
+            path,
+            format!("dims {}x{}x{} have a zero", dims[0], dims[1], dims[2]),
+        ));
+    }
+    dims[0]
+        .checked_mul(dims[1])
+        .and_then(|v| v.checked_mul(dims[2]))
+        .filter(|&n| n <= (isize::MAX as usize) / 8)
+        .ok_or_else(|| {
+            FileError::new(
+                path,
+                format!(
+                    "dims {}x{}x{} are too large to allocate",
+                    dims[0], dims[1], dims[2]
+                ),
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vol(samples: Samples) -> Volume {
+        Volume::from_samples([2, 1, 3], [1.0, 1.0, 2.0], samples, "t").unwrap()
+    }
+
+    #[test]
+    fn u8_densities_are_v_over_255() {
+        let v = vol(Samples::U8(vec![0, 51, 255, 10, 20, 30]));
+        let d = v.densities(None).unwrap();
+        assert_eq!(d.data[1], 0.2);
+        assert_eq!(d.data[2], 1.0);
+    }
+
+    #[test]
+    fn other_types_map_min_max() {
+        let v = vol(Samples::I16(vec![-100, 0, 100, -100, -100, -100]));
+        let d = v.densities(None).unwrap();
+        assert_eq!(d.data[0], 0.0);
+        assert_eq!(d.data[1], 0.5);
+        assert_eq!(d.data[2], 1.0);
+        let d = v.densities(Some((0.0, 50.0))).unwrap();
+        assert_eq!(d.data[0], 0.0);
+        assert_eq!(d.data[2], 1.0);
+        let c = vol(Samples::F32(vec![3.0; 6])).densities(None).unwrap();
+        assert!(c.data.iter().all(|&x| x == 0.0));
+    }
+
+    #[test]
+    fn nan_is_an_error_naming_the_file() {
+        let v = vol(Samples::F32(vec![0.0, f32::NAN, 1.0, 1.0, 1.0, 1.0]));
+        let e = v.densities(None).unwrap_err();
+        assert_eq!(e.path, PathBuf::from("t"));
+    }
+
+    #[test]
+    fn flip_mirrors_z() {
+        let mut v = vol(Samples::U8(vec![1, 2, 3, 4, 5, 6]));
+        v.flip_z();
+        assert_eq!(v.samples, Samples::U8(vec![5, 6, 3, 4, 1, 2]));
+        assert_eq!(v.normalised_size(), [1.0 / 3.0, 1.0 / 6.0, 1.0]);
+    }
+
+    #[test]
+    fn huge_dims_are_refused() {
+        let e = voxel_count([1 << 30, 1 << 30, 1 << 30], Path::new("big")).unwrap_err();
+        assert!(e.message.contains("too large"));
+    }
+}
