@@ -1,0 +1,1 @@
+//! Image operators (premultiplied over, transmittance multiply), framelets, and compositing over a small Comm trait.
