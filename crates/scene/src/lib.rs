@@ -1,1 +1,532 @@
-//! Camera, light, render settings and scene files (the seed's 9-line config, TOML), in DESIGN's world-space conventions.
+//! Scenes for translucentvr: the camera, the light and the render settings,
+//! read from the seed's 9-line config, a TOML scene file or a bare volume
+//! path, with command-line overrides, in DESIGN.md's world-space
+//! conventions. Loading a scene yields the densities and the transfer
+//! function the renderers take.
+
+mod camera;
+mod seed_config;
+mod toml_scene;
+
+pub use camera::{Basis, Camera, MAX_ELEVATION};
+pub use glam::DVec3;
+use std::path::{Path, PathBuf};
+pub use tvr_error::{FileError, Result};
+use tvr_transfer::TransferFunction;
+use tvr_volume::{Densities, Volume};
+
+/// Where the light comes from: the direction *toward* the light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LightDir {
+    /// Fixed to the camera, in camera coordinates (`+x` right, `+y` up, `+z`
+    /// toward the viewer), as in the seed.
+    Camera(DVec3),
+    /// Fixed in world coordinates.
+    World(DVec3),
+}
+
+/// The default light: `normalize(−0.4, 0.6, 1.0)` in camera coordinates.
+pub const DEFAULT_LIGHT: [f64; 3] = [-0.4, 0.6, 1.0];
+
+/// The directional light and the shading constants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    /// Direction toward the light.
+    pub dir: LightDir,
+    /// `k_a`: unshadowed part of a sample's colour.
+    pub ambient: f64,
+    /// `k_d`: shadowed part, multiplied by the light buffer's transmittance.
+    pub diffuse: f64,
+    /// Forward-scattering strength `s` (0 = off).
+    pub scattering: f64,
+}
+
+impl Default for Light {
+    fn default() -> Self {
+        Light {
+            dir: LightDir::Camera(DVec3::from(DEFAULT_LIGHT)),
+            ambient: 0.0,
+            diffuse: 1.0,
+            scattering: 0.0,
+        }
+    }
+}
+
+impl Light {
+    /// The unit world-space direction toward the light for `camera`.
+    pub fn world_dir(&self, camera: &Camera) -> DVec3 {
+        match self.dir {
+            LightDir::World(v) => v.normalize(),
+            LightDir::Camera(v) => {
+                let b = camera.basis();
+                let v = v.normalize();
+                (v.x * b.r + v.y * b.u - v.z * b.f).normalize()
+            }
+        }
+    }
+}
+
+/// How a distributed frame splits the work (seed config line 9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decomposition {
+    /// A grid of bricks, one per rank.
+    ObjDiv,
+    /// Whole volume on every rank, a range of slices each.
+    HalfVecDiv,
+    /// Chosen by the cost model.
+    Auto,
+}
+
+impl Decomposition {
+    /// `objdiv`, `halfvecdiv` or `auto`.
+    pub fn parse(s: &str) -> std::result::Result<Decomposition, String> {
+        match s {
+            "objdiv" => Ok(Decomposition::ObjDiv),
+            "halfvecdiv" => Ok(Decomposition::HalfVecDiv),
+            "auto" => Ok(Decomposition::Auto),
+            w => Err(format!(
+                "expected `objdiv`, `halfvecdiv` or `auto`, found `{w}`"
+            )),
+        }
+    }
+
+    /// The word as written in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Decomposition::ObjDiv => "objdiv",
+            Decomposition::HalfVecDiv => "halfvecdiv",
+            Decomposition::Auto => "auto",
+        }
+    }
+}
+
+/// Render settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Render {
+    /// Slice count; `None`: `⌈1.5·max(n)⌉`.
+    pub slices: Option<usize>,
+    /// Light-buffer resolution `R` (an `R × R` map).
+    pub shadow_res: usize,
+    /// Background colour, in `[0, 1]`.
+    pub background: [f64; 3],
+    /// Threads; `None`: all cores.
+    pub threads: Option<usize>,
+    /// Distribution over ranks.
+    pub decomposition: Decomposition,
+}
+
+impl Default for Render {
+    fn default() -> Self {
+        Render {
+            slices: None,
+            shadow_res: 512,
+            background: [0.0; 3],
+            threads: None,
+            decomposition: Decomposition::ObjDiv,
+        }
+    }
+}
+
+/// Where the transfer function comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TransferSource {
+    /// Four `.curve` files, R, G, B, A.
+    Files([PathBuf; 4]),
+    /// Curves given in the scene (TOML) or in code.
+    Inline(TransferFunction),
+    /// From the volume's histogram ([`TransferFunction::automatic`]).
+    Auto,
+}
+
+/// Everything a frame needs to know, before the data is read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The scene file (or the volume, for a bare volume).
+    pub path: PathBuf,
+    /// The volume file.
+    pub volume: PathBuf,
+    /// Mirror the volume along z.
+    pub flipped: bool,
+    /// Normalisation range in stored units; `None`: DESIGN's default.
+    pub range: Option<(f64, f64)>,
+    /// The transfer curves.
+    pub transfer: TransferSource,
+    /// The camera.
+    pub camera: Camera,
+    /// The light.
+    pub light: Light,
+    /// Render settings.
+    pub render: Render,
+}
+
+/// Command-line settings that override the scene file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// `--width`
+    pub width: Option<usize>,
+    /// `--height`
+    pub height: Option<usize>,
+    /// `--azimuth`
+    pub azimuth: Option<f64>,
+    /// `--elevation`
+    pub elevation: Option<f64>,
+    /// `--distance`
+    pub distance: Option<f64>,
+    /// `--fov`
+    pub fov: Option<f64>,
+    /// `--slices`
+    pub slices: Option<usize>,
+    /// `--shadow-res`
+    pub shadow_res: Option<usize>,
+    /// `--light-camera x,y,z` or `--light-world x,y,z`
+    pub light: Option<LightDir>,
+    /// `--ambient`
+    pub ambient: Option<f64>,
+    /// `--diffuse`
+    pub diffuse: Option<f64>,
+    /// `--background r,g,b`
+    pub background: Option<[f64; 3]>,
+    /// `--scattering`
+    pub scattering: Option<f64>,
+    /// `--range lo,hi`
+    pub range: Option<(f64, f64)>,
+    /// `--threads` (0: all cores)
+    pub threads: Option<usize>,
+    /// `--decomposition`
+    pub decomposition: Option<Decomposition>,
+}
+
+/// A scene's data, read and classified: what the renderers take.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// Densities in `[0, 1]` (flipped if the scene says so).
+    pub densities: Densities,
+    /// Physical size `s`, `max(s) = 1`.
+    pub size: [f64; 3],
+    /// The transfer function.
+    pub transfer: TransferFunction,
+    /// The slice count in force.
+    pub slices: usize,
+}
+
+/// File extensions that name a volume rather than a scene.
+fn is_volume_name(path: &Path) -> bool {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    [".volume", ".nrrd", ".nhdr", ".mhd", ".mha", ".vti", ".nii", ".nii.gz", ".raw"]
+        .iter()
+        .any(|e| name.ends_with(e))
+}
+
+impl Scene {
+    /// A scene of one volume with every default.
+    pub fn for_volume(volume: impl Into<PathBuf>) -> Scene {
+        let volume = volume.into();
+        Scene {
+            path: volume.clone(),
+            volume,
+            flipped: false,
+            range: None,
+            transfer: TransferSource::Auto,
+            camera: Camera::default(),
+            light: Light::default(),
+            render: Render::default(),
+        }
+    }
+
+    /// Reads a scene: a `.toml` scene file, a bare volume (by its
+    /// extension), or else the seed's 9-line config.
+    pub fn load(path: &Path) -> Result<Scene> {
+        if is_volume_name(path) {
+            if path.is_dir() {
+                return Err(FileError::new(path, "is a directory, not a file"));
+            }
+            return Ok(Scene::for_volume(path));
+        }
+        let bytes = std::fs::read(path).map_err(|e| FileError::io(path, &e))?;
+        let text = match std::str::from_utf8(&bytes) {
+            Ok(t) if !t.contains('\0') => t,
+            _ => {
+                return Err(FileError::new(
+                    path,
+                    "is not a text file; a scene is a seed config (9 lines), a TOML scene or a volume file",
+                ))
+            }
+        };
+        let is_toml = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        if is_toml {
+            toml_scene::parse(text, path)
+        } else {
+            seed_config::parse(text, path)
+        }
+    }
+
+    /// Applies command-line overrides and checks the result.
+    pub fn apply(&mut self, o: &Overrides) -> Result<()> {
+        let c = &mut self.camera;
+        c.width = o.width.unwrap_or(c.width);
+        c.height = o.height.unwrap_or(c.height);
+        c.azimuth = o.azimuth.unwrap_or(c.azimuth);
+        c.elevation = o.elevation.unwrap_or(c.elevation);
+        c.distance = o.distance.unwrap_or(c.distance);
+        c.fov_y = o.fov.unwrap_or(c.fov_y);
+        if o.slices.is_some() {
+            self.render.slices = o.slices;
+        }
+        self.render.shadow_res = o.shadow_res.unwrap_or(self.render.shadow_res);
+        if let Some(l) = o.light {
+            self.light.dir = l;
+        }
+        self.light.ambient = o.ambient.unwrap_or(self.light.ambient);
+        self.light.diffuse = o.diffuse.unwrap_or(self.light.diffuse);
+        self.light.scattering = o.scattering.unwrap_or(self.light.scattering);
+        if let Some(b) = o.background {
+            self.render.background = b;
+        }
+        if o.range.is_some() {
+            self.range = o.range;
+        }
+        if let Some(t) = o.threads {
+            self.render.threads = (t > 0).then_some(t);
+        }
+        if let Some(d) = o.decomposition {
+            self.render.decomposition = d;
+        }
+        self.validate()
+    }
+
+    /// Checks every setting; the message names the flag.
+    pub fn validate(&self) -> Result<()> {
+        self.camera.validate()?;
+        if self.render.slices == Some(0) {
+            return Err(FileError::usage("--slices must be at least 1"));
+        }
+        if self.render.shadow_res == 0 {
+            return Err(FileError::usage("--shadow-res must be at least 1"));
+        }
+        if self.render.shadow_res > 16384 {
+            return Err(FileError::usage("--shadow-res must be at most 16384"));
+        }
+        let v = match self.light.dir {
+            LightDir::Camera(v) | LightDir::World(v) => v,
+        };
+        if !v.is_finite() || v.length() == 0.0 {
+            return Err(FileError::usage(
+                "--light-camera/--light-world: the direction must be a non-zero vector",
+            ));
+        }
+        for (name, x) in [
+            ("--ambient", self.light.ambient),
+            ("--diffuse", self.light.diffuse),
+            ("--scattering", self.light.scattering),
+        ] {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(FileError::usage(format!("{name} {x}: must be a number ≥ 0")));
+            }
+        }
+        if self.render.background.iter().any(|b| !(0.0..=1.0).contains(b)) {
+            return Err(FileError::usage("--background r,g,b: each must lie in [0, 1]"));
+        }
+        if let Some((lo, hi)) = self.range {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(FileError::usage(format!(
+                    "--range {lo},{hi}: needs finite lo < hi"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads the stored volume, applying `flipped`.
+    pub fn read_volume(&self) -> Result<Volume> {
+        let mut v = tvr_volume::read_volume(&self.volume)?;
+        if self.flipped {
+            v.flip_z();
+        }
+        Ok(v)
+    }
+
+    /// Reads and classifies the data: densities, size, transfer function and
+    /// the slice count in force.
+    pub fn load_data(&self) -> Result<Loaded> {
+        let volume = self.read_volume()?;
+        self.classify(&volume)
+    }
+
+    /// Classifies an already-read volume under this scene's settings.
+    pub fn classify(&self, volume: &Volume) -> Result<Loaded> {
+        let densities = volume.densities(self.range)?;
+        let transfer = match &self.transfer {
+            TransferSource::Files([r, g, b, a]) => TransferFunction::read([r, g, b, a])?,
+            TransferSource::Inline(tf) => tf.clone(),
+            TransferSource::Auto => {
+                let mut hist = vec![0u64; 256];
+                for &d in &densities.data {
+                    hist[((d * 256.0) as usize).min(255)] += 1;
+                }
+                TransferFunction::automatic(&hist)
+            }
+        };
+        let max_n = volume.dims.iter().copied().max().unwrap_or(1);
+        let slices = self
+            .render
+            .slices
+            .unwrap_or_else(|| (1.5 * max_n as f64).ceil() as usize);
+        Ok(Loaded {
+            densities,
+            size: volume.normalised_size(),
+            transfer,
+            slices,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str, text: &[u8]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("tvr-scene-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    const CFG: &str = "v.volume\nR.curve\nG.curve\nB.curve\nA.curve\n300\n512\nflipped\nhalfvecdiv\n";
+
+    #[test]
+    fn seed_config_parses_relative_paths() {
+        let p = tmp("a.cfg", CFG.as_bytes());
+        let s = Scene::load(&p).unwrap();
+        assert_eq!(s.volume, p.parent().unwrap().join("v.volume"));
+        assert!(s.flipped);
+        assert_eq!(s.render.slices, Some(300));
+        assert_eq!(s.render.shadow_res, 512);
+        assert_eq!(s.render.decomposition, Decomposition::HalfVecDiv);
+        match &s.transfer {
+            TransferSource::Files(f) => assert!(f[3].ends_with("A.curve")),
+            _ => panic!("curves expected"),
+        }
+    }
+
+    #[test]
+    fn seed_config_errors_name_line() {
+        let cases = [
+            (CFG.replace("300", "abc"), Some(6)),
+            (CFG.replace("300", "0"), Some(6)),
+            (CFG.replace("\n512", "\nx"), Some(7)),
+            (CFG.replace("flipped", "flopped"), Some(8)),
+            (CFG.replace("halfvecdiv", "slabdiv"), Some(9)),
+            (CFG.replace("A.curve\n", ""), None),
+            (String::new(), None),
+        ];
+        for (i, (text, line)) in cases.iter().enumerate() {
+            let p = tmp(&format!("bad{i}.cfg"), text.as_bytes());
+            let e = Scene::load(&p).unwrap_err();
+            assert_eq!(e.path, p, "case {i}");
+            assert_eq!(e.line, *line, "case {i}: {e}");
+        }
+        let p = tmp("bin.cfg", &[0u8, 159, 146, 150, 1, 2]);
+        assert!(Scene::load(&p).unwrap_err().message.contains("not a text file"));
+    }
+
+    #[test]
+    fn toml_scene_reads_every_section() {
+        let text = r#"
+volume = "v.nrrd"
+flipped = true
+range = [0, 100]
+decomposition = "halfvecdiv"
+[transfer]
+red = [[0, 1]]
+green = [[0, 0.5], [1, 1]]
+blue = "B.curve"
+alpha = [[0, 0], [1, 0.5]]
+[camera]
+width = 64
+height = 48
+azimuth = 30
+elevation = 20
+distance = 3
+fov = 20
+[light]
+world = [0, 1, 0]
+ambient = 0.2
+diffuse = 0.8
+scattering = 0.5
+[render]
+slices = 77
+shadow_res = 128
+background = [0.1, 0.2, 0.3]
+threads = 1
+"#;
+        let dir = tmp("B.curve", b"0 0.25\n").parent().unwrap().to_path_buf();
+        let p = tmp("s.toml", text.as_bytes());
+        let s = Scene::load(&p).unwrap();
+        assert_eq!(s.volume, dir.join("v.nrrd"));
+        assert!(s.flipped);
+        assert_eq!(s.range, Some((0.0, 100.0)));
+        assert_eq!(s.camera.width, 64);
+        assert_eq!(s.camera.fov_y, 20.0);
+        assert_eq!(s.light.dir, LightDir::World(DVec3::Y));
+        assert_eq!(s.light.scattering, 0.5);
+        assert_eq!(s.render.slices, Some(77));
+        assert_eq!(s.render.background, [0.1, 0.2, 0.3]);
+        assert_eq!(s.render.threads, Some(1));
+        match &s.transfer {
+            TransferSource::Inline(tf) => assert_eq!(tf.eval(0.3)[2], 0.25),
+            _ => panic!("inline curves expected"),
+        }
+    }
+
+    #[test]
+    fn toml_errors_name_line() {
+        let p = tmp("bad.toml", b"volume = \"v.nrrd\"\n[camera]\nwidht = 3\n");
+        let e = Scene::load(&p).unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        let p = tmp("bad2.toml", b"volume = \"v.nrrd\"\n[render]\nslices = \"many\"\n");
+        assert_eq!(Scene::load(&p).unwrap_err().line, Some(3));
+    }
+
+    #[test]
+    fn overrides_win_and_are_checked() {
+        let mut s = Scene::for_volume("x.nrrd");
+        let o = Overrides {
+            width: Some(100),
+            light: Some(LightDir::World(DVec3::new(1.0, 0.0, 0.0))),
+            ..Default::default()
+        };
+        s.apply(&o).unwrap();
+        assert_eq!(s.camera.width, 100);
+        let zero = Overrides {
+            shadow_res: Some(0),
+            ..Default::default()
+        };
+        assert!(s.apply(&zero).unwrap_err().message.contains("--shadow-res"));
+        let mut s = Scene::for_volume("x.nrrd");
+        let o = Overrides {
+            light: Some(LightDir::Camera(DVec3::ZERO)),
+            ..Default::default()
+        };
+        assert!(s.apply(&o).is_err());
+    }
+
+    #[test]
+    fn camera_light_is_in_camera_frame() {
+        let cam = Camera {
+            azimuth: 90.0,
+            ..Camera::default()
+        };
+        let l = Light {
+            dir: LightDir::Camera(DVec3::Z),
+            ..Light::default()
+        };
+        // Toward the viewer = toward the eye.
+        assert!((l.world_dir(&cam) - cam.toward_eye()).length() < 1e-12);
+    }
+}

@@ -1,0 +1,159 @@
+//! The orbit camera and the pixel rays (DESIGN.md, "Camera and light").
+
+use glam::DVec3;
+use tvr_error::{FileError, Result};
+
+/// Elevation limit in degrees: the camera never reaches the poles, where
+/// `f × up` vanishes.
+pub const MAX_ELEVATION: f64 = 89.9;
+
+/// An orbit camera around the origin, `+y` up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Azimuth in degrees; 0 looks down `−z`.
+    pub azimuth: f64,
+    /// Elevation in degrees, within ±89.9.
+    pub elevation: f64,
+    /// Distance of the eye from the origin (any positive value).
+    pub distance: f64,
+    /// Vertical field of view in degrees.
+    pub fov_y: f64,
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            azimuth: 0.0,
+            elevation: 0.0,
+            distance: 2.5,
+            fov_y: 30.0,
+            width: 512,
+            height: 512,
+        }
+    }
+}
+
+/// The camera's orthonormal frame: forward `f`, right `r`, up `u`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Basis {
+    /// Toward the origin: `f = −(cos el·sin az, sin el, cos el·cos az)`.
+    pub f: DVec3,
+    /// `r = normalize(f × (0, 1, 0))`.
+    pub r: DVec3,
+    /// `u = r × f`.
+    pub u: DVec3,
+}
+
+impl Camera {
+    /// Unit vector from the origin toward the eye.
+    pub fn toward_eye(&self) -> DVec3 {
+        let (az, el) = (self.azimuth.to_radians(), self.elevation.to_radians());
+        DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
+    }
+
+    /// `eye = d · (cos el·sin az, sin el, cos el·cos az)`.
+    pub fn eye(&self) -> DVec3 {
+        self.distance * self.toward_eye()
+    }
+
+    /// The camera frame.
+    pub fn basis(&self) -> Basis {
+        let f = -self.toward_eye();
+        let r = f.cross(DVec3::Y).normalize();
+        let u = r.cross(f);
+        Basis { f, r, u }
+    }
+
+    /// `tan(fov_y / 2)`.
+    pub fn tan_half_fov(&self) -> f64 {
+        (0.5 * self.fov_y.to_radians()).tan()
+    }
+
+    /// The unit ray through the centre of pixel `(x, y)`, `y = 0` the top row:
+    /// `normalize(f + a·r + b·u)` with
+    /// `a = (2(x+½)/W − 1)·tan(fov/2)·W/H`, `b = (1 − 2(y+½)/H)·tan(fov/2)`.
+    pub fn ray_dir(&self, basis: &Basis, x: usize, y: usize) -> DVec3 {
+        let t = self.tan_half_fov();
+        let (w, h) = (self.width as f64, self.height as f64);
+        let a = (2.0 * (x as f64 + 0.5) / w - 1.0) * t * w / h;
+        let b = (1.0 - 2.0 * (y as f64 + 0.5) / h) * t;
+        (basis.f + a * basis.r + b * basis.u).normalize()
+    }
+
+    /// Checks the camera: positive size and distance, elevation within
+    /// ±89.9°, and `tan(fov_y/2)·√(1 + (W/H)²) < 1` so that every ray sees
+    /// the slices in the same order.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(FileError::usage(format!(
+                "--width {} --height {}: the image needs at least one pixel",
+                self.width, self.height
+            )));
+        }
+        if !(self.distance.is_finite() && self.distance > 0.0) {
+            return Err(FileError::usage(format!(
+                "--distance {}: must be a positive number",
+                self.distance
+            )));
+        }
+        if !self.azimuth.is_finite() || !self.elevation.is_finite() {
+            return Err(FileError::usage("--azimuth/--elevation must be finite"));
+        }
+        if self.elevation.abs() > MAX_ELEVATION {
+            return Err(FileError::usage(format!(
+                "--elevation {}: must lie within ±{MAX_ELEVATION}°",
+                self.elevation
+            )));
+        }
+        if !(self.fov_y > 0.0 && self.fov_y < 180.0) {
+            return Err(FileError::usage(format!(
+                "--fov {}: must lie in (0, 180) degrees",
+                self.fov_y
+            )));
+        }
+        let aspect = self.width as f64 / self.height as f64;
+        let spread = self.tan_half_fov() * (1.0 + aspect * aspect).sqrt();
+        if spread >= 1.0 {
+            return Err(FileError::usage(format!(
+                "--fov {} with --width {} --height {}: tan(fov/2)·√(1 + (W/H)²) = {spread:.3} \
+                 must be below 1 (rays further than 45° off the view axis would see the slices out of order); \
+                 lower --fov or make the image less wide",
+                self.fov_y, self.width, self.height
+            )));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_camera_looks_down_minus_z() {
+        let c = Camera::default();
+        let b = c.basis();
+        assert!((b.f - DVec3::new(0.0, 0.0, -1.0)).length() < 1e-15);
+        assert!((b.r - DVec3::X).length() < 1e-15);
+        assert!((b.u - DVec3::Y).length() < 1e-15);
+        assert!((c.eye() - DVec3::new(0.0, 0.0, 2.5)).length() < 1e-15);
+        // Top-left pixel looks up and to the left.
+        let d = c.ray_dir(&b, 0, 0);
+        assert!(d.x < 0.0 && d.y > 0.0 && d.z < 0.0);
+    }
+
+    #[test]
+    fn wide_fov_is_refused_naming_the_flags() {
+        let c = Camera {
+            fov_y: 90.0,
+            ..Camera::default()
+        };
+        let e = c.validate().unwrap_err();
+        assert!(e.message.contains("--fov 90"), "{}", e.message);
+        assert!(Camera::default().validate().is_ok());
+    }
+}

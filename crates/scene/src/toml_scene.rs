@@ -1,0 +1,161 @@
+//! TOML scene files: every setting of a scene in one file (schema in the
+//! README). Relative paths are relative to the scene file.
+
+use crate::{Decomposition, LightDir, Scene, TransferSource};
+use glam::DVec3;
+use serde::Deserialize;
+use std::path::Path;
+use tvr_error::{FileError, Result};
+use tvr_transfer::{Curve, TransferFunction, CHANNELS};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    volume: String,
+    #[serde(default)]
+    flipped: bool,
+    range: Option<[f64; 2]>,
+    decomposition: Option<String>,
+    transfer: Option<Transfer>,
+    #[serde(default)]
+    camera: CameraT,
+    #[serde(default)]
+    light: LightT,
+    #[serde(default)]
+    render: RenderT,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Transfer {
+    red: CurveT,
+    green: CurveT,
+    blue: CurveT,
+    alpha: CurveT,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum CurveT {
+    File(String),
+    Points(Vec<[f64; 2]>),
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct CameraT {
+    width: Option<usize>,
+    height: Option<usize>,
+    azimuth: Option<f64>,
+    elevation: Option<f64>,
+    distance: Option<f64>,
+    fov: Option<f64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct LightT {
+    camera: Option<[f64; 3]>,
+    world: Option<[f64; 3]>,
+    ambient: Option<f64>,
+    diffuse: Option<f64>,
+    scattering: Option<f64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RenderT {
+    slices: Option<usize>,
+    shadow_res: Option<usize>,
+    background: Option<[f64; 3]>,
+    threads: Option<usize>,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Parses a TOML scene at `path`.
+pub fn parse(text: &str, path: &Path) -> Result<Scene> {
+    let file: File = toml::from_str(text).map_err(|e| {
+        let msg = e.message().to_string();
+        match e.span() {
+            Some(span) => FileError::at_line(path, line_of(text, span.start), msg),
+            None => FileError::new(path, msg),
+        }
+    })?;
+    // Where a key sits, for messages about its value.
+    let key_line = |key: &str| -> Option<usize> {
+        text.lines()
+            .position(|l| l.trim_start().starts_with(key))
+            .map(|n| n + 1)
+    };
+    let err = |key: &str, msg: String| match key_line(key) {
+        Some(l) => FileError::at_line(path, l, msg),
+        None => FileError::new(path, msg),
+    };
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut scene = Scene::for_volume(dir.join(&file.volume));
+    scene.path = path.to_path_buf();
+    scene.flipped = file.flipped;
+    scene.range = file.range.map(|[a, b]| (a, b));
+    if let Some(d) = &file.decomposition {
+        scene.render.decomposition = Decomposition::parse(d).map_err(|m| err("decomposition", m))?;
+    }
+    if let Some(t) = file.transfer {
+        let all = [t.red, t.green, t.blue, t.alpha];
+        if all.iter().all(|c| matches!(c, CurveT::File(_))) {
+            let p = all.map(|c| match c {
+                CurveT::File(s) => dir.join(s),
+                CurveT::Points(_) => unreachable!(),
+            });
+            scene.transfer = TransferSource::Files(p);
+        } else {
+            let mut curves = Vec::new();
+            for (c, name) in all.into_iter().zip(CHANNELS) {
+                let key = name.to_lowercase();
+                curves.push(match c {
+                    CurveT::File(s) => Curve::read(&dir.join(s))?,
+                    CurveT::Points(p) => Curve::new(p.iter().map(|&[x, y]| (x, y)).collect())
+                        .map_err(|m| err(&key, format!("transfer.{key}: {m}")))?,
+                });
+            }
+            let curves: [Curve; 4] = curves.try_into().expect("four curves");
+            scene.transfer = TransferSource::Inline(TransferFunction { curves });
+        }
+    }
+    let c = &mut scene.camera;
+    let ct = &file.camera;
+    c.width = ct.width.unwrap_or(c.width);
+    c.height = ct.height.unwrap_or(c.height);
+    c.azimuth = ct.azimuth.unwrap_or(c.azimuth);
+    c.elevation = ct.elevation.unwrap_or(c.elevation);
+    c.distance = ct.distance.unwrap_or(c.distance);
+    c.fov_y = ct.fov.unwrap_or(c.fov_y);
+    let l = &file.light;
+    match (l.camera, l.world) {
+        (Some(_), Some(_)) => {
+            return Err(err(
+                "world",
+                "light: give `camera` or `world`, not both".into(),
+            ))
+        }
+        (Some(v), None) => scene.light.dir = LightDir::Camera(DVec3::from(v)),
+        (None, Some(v)) => scene.light.dir = LightDir::World(DVec3::from(v)),
+        (None, None) => {}
+    }
+    scene.light.ambient = l.ambient.unwrap_or(scene.light.ambient);
+    scene.light.diffuse = l.diffuse.unwrap_or(scene.light.diffuse);
+    scene.light.scattering = l.scattering.unwrap_or(scene.light.scattering);
+    let r = &file.render;
+    if r.slices.is_some() {
+        scene.render.slices = r.slices;
+    }
+    scene.render.shadow_res = r.shadow_res.unwrap_or(scene.render.shadow_res);
+    if let Some(b) = r.background {
+        scene.render.background = b;
+    }
+    scene.render.threads = r.threads.filter(|&t| t > 0);
+    scene.validate().map_err(|e| FileError::new(path, e.message))?;
+    Ok(scene)
+}
