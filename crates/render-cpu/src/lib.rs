@@ -1,1 +1,98 @@
-//! The CPU half-angle renderer of one region: the light-only pass and the shadowed colour pass, plus the scalar double-precision reference.
+//! The CPU half-angle renderer of translucentvr, for one region of the
+//! volume (the whole volume, a brick or a slab of slices):
+//!
+//! - pass 1, [`light_pass`]: the light transmittance of the region alone on
+//!   the global light-buffer frame;
+//! - pass 2, [`render_pass`]: the region rendered from an initial light
+//!   buffer into a framelet, eye pass then light pass per slice;
+//! - [`reference`]: a plain scalar implementation in double precision of
+//!   the same picture, for the tests.
+//!
+//! The optical model is DESIGN.md's, equation by equation; the production
+//! passes differ from the reference only in the order of the work (threads,
+//! per-slice clipping to the slice polygon, precomputed rays, a merged
+//! classification table, skipping samples of zero opacity).
+
+mod classify;
+mod field;
+mod light;
+mod passes;
+pub mod reference;
+
+pub use classify::Classifier;
+pub use field::Field;
+pub use light::{scatter_sigma, LightBuffer};
+pub use passes::{light_pass, render_pass, screen_rect, PassStats};
+use tvr_scene::DVec3;
+
+/// The shading constants of a frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shading {
+    /// `k_a`: unshadowed part of each sample's colour.
+    pub ambient: f64,
+    /// `k_d`: shadowed part, times the light buffer's transmittance.
+    pub diffuse: f64,
+    /// Forward-scattering strength `s` (0: off).
+    pub scattering: f64,
+}
+
+impl Default for Shading {
+    fn default() -> Self {
+        Shading {
+            ambient: 0.0,
+            diffuse: 1.0,
+            scattering: 0.0,
+        }
+    }
+}
+
+impl From<&tvr_scene::Light> for Shading {
+    fn from(l: &tvr_scene::Light) -> Self {
+        Shading {
+            ambient: l.ambient,
+            diffuse: l.diffuse,
+            scattering: l.scattering,
+        }
+    }
+}
+
+/// The part of the volume a rank renders, as the texture coordinates it
+/// owns: `u ∈ [lo, hi)` per axis, closed at `hi` where `hi_closed`, so a
+/// sample on a face shared by two regions is drawn exactly once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    /// Lowest owned texture coordinate per axis.
+    pub lo: [f64; 3],
+    /// Highest texture coordinate per axis.
+    pub hi: [f64; 3],
+    /// Whether `hi` itself is owned (the last brick along an axis).
+    pub hi_closed: [bool; 3],
+}
+
+impl Region {
+    /// The whole volume, `u ∈ [0, 1]³`.
+    pub fn whole() -> Region {
+        Region {
+            lo: [0.0; 3],
+            hi: [1.0; 3],
+            hi_closed: [true; 3],
+        }
+    }
+
+    /// Does the region own texture coordinate `u`?
+    #[inline]
+    pub fn owns(&self, u: DVec3) -> bool {
+        (0..3).all(|a| {
+            u[a] >= self.lo[a] && (u[a] < self.hi[a] || (self.hi_closed[a] && u[a] <= self.hi[a]))
+        })
+    }
+
+    /// The region's box in world space, for a volume of size `s`:
+    /// `p = (u − ½)·s`.
+    pub fn world_box(&self, size: DVec3) -> (DVec3, DVec3) {
+        (
+            (DVec3::from(self.lo) - DVec3::splat(0.5)) * size,
+            (DVec3::from(self.hi) - DVec3::splat(0.5)) * size,
+        )
+    }
+}

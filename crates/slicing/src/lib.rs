@@ -185,27 +185,38 @@ impl Plan {
         q + self.l * ((c - q.dot(self.h)) / self.l_dot_h())
     }
 
-    /// The polygon where slice plane `c` cuts the box (its vertices, in no
-    /// particular order; empty when the plane misses the box).
+    /// The polygon where slice plane `c` cuts the whole box (its vertices,
+    /// in no particular order; empty when the plane misses the box).
     pub fn slice_polygon(&self, c: f64) -> Vec<DVec3> {
-        let cs = corners(self.size);
-        let mut out = Vec::new();
-        for a in 0..8usize {
-            for bit in [1usize, 2, 4] {
-                let b = a | bit;
-                if b == a {
-                    continue;
-                }
-                let (pa, pb) = (cs[a], cs[b]);
-                let (da, db) = (pa.dot(self.h) - c, pb.dot(self.h) - c);
-                if (da <= 0.0 && db >= 0.0) || (da >= 0.0 && db <= 0.0) {
-                    let t = if da == db { 0.0 } else { da / (da - db) };
-                    out.push(pa + t * (pb - pa));
-                }
+        box_slice_polygon(-0.5 * self.size, 0.5 * self.size, self.h, c)
+    }
+}
+
+/// The vertices where the plane `x·h = c` cuts the box `[lo, hi]` (no
+/// particular order; empty when it misses).
+pub fn box_slice_polygon(lo: DVec3, hi: DVec3, h: DVec3, c: f64) -> Vec<DVec3> {
+    let corner = |n: usize| {
+        DVec3::new(
+            if n & 1 == 0 { lo.x } else { hi.x },
+            if n & 2 == 0 { lo.y } else { hi.y },
+            if n & 4 == 0 { lo.z } else { hi.z },
+        )
+    };
+    let mut out = Vec::new();
+    for a in 0..8usize {
+        for bit in [1usize, 2, 4] {
+            if a & bit != 0 {
+                continue;
+            }
+            let (pa, pb) = (corner(a), corner(a | bit));
+            let (da, db) = (pa.dot(h) - c, pb.dot(h) - c);
+            if (da <= 0.0 && db >= 0.0) || (da >= 0.0 && db <= 0.0) {
+                let t = if da == db { 0.0 } else { da / (da - db) };
+                out.push(pa + t * (pb - pa));
             }
         }
-        out
     }
+    out
 }
 
 #[cfg(test)]

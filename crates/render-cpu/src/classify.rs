@@ -1,0 +1,93 @@
+//! Post-classification: the four curves merged into one table of linear
+//! segments, so a sample finds its segment once for all channels. It
+//! reproduces `Curve::eval` up to float rounding (no quantised lookup).
+
+use tvr_transfer::TransferFunction;
+
+/// The transfer function as segments between the union of all curves'
+/// control-point densities.
+#[derive(Debug, Clone)]
+pub struct Classifier {
+    /// Segment start densities, increasing; segment `j` is `[xs[j], xs[j+1])`.
+    xs: Vec<f64>,
+    /// RGBA at `xs[j]`.
+    base: Vec<[f64; 4]>,
+    /// RGBA slope on segment `j` (zero on the last, constant, one).
+    slope: Vec<[f64; 4]>,
+}
+
+impl Classifier {
+    /// Builds the table of `tf`.
+    pub fn new(tf: &TransferFunction) -> Classifier {
+        let mut xs: Vec<f64> = tf
+            .curves
+            .iter()
+            .flat_map(|c| c.points().iter().map(|p| p.0))
+            .collect();
+        xs.sort_by(f64::total_cmp);
+        xs.dedup();
+        let base: Vec<[f64; 4]> = xs.iter().map(|&x| tf.eval(x)).collect();
+        let slope = (0..xs.len())
+            .map(|j| {
+                if j + 1 < xs.len() {
+                    let w = xs[j + 1] - xs[j];
+                    std::array::from_fn(|c| (base[j + 1][c] - base[j][c]) / w)
+                } else {
+                    [0.0; 4]
+                }
+            })
+            .collect();
+        Classifier { xs, base, slope }
+    }
+
+    #[inline]
+    fn segment(&self, d: f64) -> (usize, f64) {
+        if d <= self.xs[0] {
+            return (0, 0.0);
+        }
+        let j = self.xs.partition_point(|&x| x <= d) - 1;
+        (j, d - self.xs[j])
+    }
+
+    /// Opacity A at density `d`.
+    #[inline]
+    pub fn alpha(&self, d: f64) -> f64 {
+        let (j, t) = self.segment(d);
+        self.base[j][3] + self.slope[j][3] * t
+    }
+
+    /// `(R, G, B, A)` at density `d`.
+    #[inline]
+    pub fn rgba(&self, d: f64) -> [f64; 4] {
+        let (j, t) = self.segment(d);
+        let (b, s) = (&self.base[j], &self.slope[j]);
+        [b[0] + s[0] * t, b[1] + s[1] * t, b[2] + s[2] * t, b[3] + s[3] * t]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tvr_transfer::Curve;
+
+    #[test]
+    fn matches_curve_eval() {
+        let tf = TransferFunction {
+            curves: [
+                Curve::new(vec![(0.1, 0.2), (0.5, 0.9)]).unwrap(),
+                Curve::new(vec![(0.0, 1.0), (0.3, 0.0), (1.0, 0.5)]).unwrap(),
+                Curve::constant(0.4),
+                Curve::new(vec![(0.2, 0.0), (0.25, 1.0), (0.7, 0.1)]).unwrap(),
+            ],
+        };
+        let c = Classifier::new(&tf);
+        for i in 0..=1000 {
+            let d = i as f64 / 1000.0;
+            let (a, b) = (c.rgba(d), tf.eval(d));
+            for k in 0..4 {
+                assert!((a[k] - b[k]).abs() < 1e-12, "d = {d}, channel {k}");
+            }
+            assert!((c.alpha(d) - b[3]).abs() < 1e-12);
+        }
+    }
+}

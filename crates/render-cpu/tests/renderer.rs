@@ -1,0 +1,350 @@
+//! The renderer against numbers: the scalar reference on random scenes,
+//! analytic slabs and shadows, and convergence in the slice count.
+
+use tvr_composite::Image;
+use tvr_render_cpu::{light_pass, reference, render_pass, Field, LightBuffer, Region, Shading};
+use tvr_scene::{Camera, DVec3, Light, LightDir};
+use tvr_slicing::Plan;
+use tvr_transfer::{Curve, TransferFunction};
+use tvr_volume::Densities;
+
+/// A small deterministic generator (xorshift64*), so failures reproduce.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+    fn int(&mut self, lo: usize, hi: usize) -> usize {
+        lo + (self.next() * (hi - lo + 1) as f64) as usize % (hi - lo + 1)
+    }
+}
+
+fn production(plan: &Plan, vol: &Densities, tf: &TransferFunction, shading: Shading) -> Image {
+    let (f, _) = render_pass(
+        plan,
+        Field::whole(vol),
+        tf,
+        &Region::whole(),
+        shading,
+        LightBuffer::ones(plan.light.res),
+    );
+    let mut img = Image::transparent(plan.camera.width, plan.camera.height);
+    img.over_framelet_below(&f);
+    img
+}
+
+fn random_curve(rng: &mut Rng, max_y: f64) -> Curve {
+    let n = rng.int(1, 5);
+    let mut xs: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    Curve::new(xs.into_iter().map(|x| (x, rng.range(0.0, max_y))).collect()).unwrap()
+}
+
+#[test]
+fn production_equals_scalar_reference_on_random_scenes() {
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let (mut ftb, mut btf, mut worst) = (0, 0, 0.0f64);
+    for case in 0..24 {
+        let dims = [rng.int(4, 18), rng.int(4, 18), rng.int(4, 18)];
+        let n = dims[0] * dims[1] * dims[2];
+        let vol = Densities {
+            dims,
+            data: (0..n).map(|_| rng.next() as f32).collect(),
+        };
+        let extent = [rng.range(0.3, 1.0), rng.range(0.3, 1.0), rng.range(0.3, 1.0)];
+        let m = extent.iter().cloned().fold(0.0, f64::max);
+        let size = extent.map(|e| e / m);
+        let tf = TransferFunction {
+            curves: [
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 0.6),
+            ],
+        };
+        let camera = Camera {
+            azimuth: rng.range(0.0, 360.0),
+            elevation: rng.range(-70.0, 70.0),
+            distance: rng.range(1.2, 4.0),
+            fov_y: rng.range(15.0, 40.0),
+            width: rng.int(16, 36),
+            height: rng.int(16, 36),
+        };
+        // Half the cases put the light behind the volume (back to front).
+        let mut dir = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(0.2, 1.0));
+        if case % 2 == 1 {
+            dir.z = -dir.z;
+        }
+        let light = Light {
+            dir: if case % 4 < 2 {
+                LightDir::Camera(dir)
+            } else {
+                LightDir::World(dir)
+            },
+            ambient: rng.range(0.0, 0.3),
+            diffuse: rng.range(0.5, 1.0),
+            scattering: if case % 3 == 0 { rng.range(0.05, 0.5) } else { 0.0 },
+        };
+        let plan = Plan::new(
+            &camera,
+            light.world_dir(&camera),
+            size,
+            dims,
+            rng.int(8, 60),
+            rng.int(8, 40),
+        );
+        if plan.front_to_back {
+            ftb += 1;
+        } else {
+            btf += 1;
+        }
+        let shading = Shading::from(&light);
+        let want = reference::render(&plan, &vol, &tf, shading);
+        let got = production(&plan, &vol, &tf, shading);
+        let mut max = 0.0f64;
+        let mut covered = 0;
+        for (g, w) in got.pixels.iter().zip(&want) {
+            for c in 0..4 {
+                max = max.max((g[c] as f64 - w[c]).abs());
+            }
+            if w[3] > 0.01 {
+                covered += 1;
+            }
+        }
+        assert!(max <= 1e-5, "case {case}: max abs difference {max:e}");
+        worst = worst.max(max);
+        assert!(covered > 0, "case {case} renders nothing: a vacuous comparison");
+    }
+    eprintln!("worst max abs difference over all cases: {worst:e}");
+    assert!(ftb >= 6 && btf >= 6, "both eye orders: {ftb} front-to-back, {btf} back-to-front");
+}
+
+fn uniform(dims: [usize; 3], d: f32) -> Densities {
+    Densities {
+        dims,
+        data: vec![d; dims[0] * dims[1] * dims[2]],
+    }
+}
+
+/// Length of the ray `o + t·dir` inside the box `[−s/2, s/2]` (slab method).
+fn chord(o: DVec3, dir: DVec3, s: DVec3) -> f64 {
+    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+    for a in 0..3 {
+        let (lo, hi) = ((-0.5 * s[a] - o[a]) / dir[a], (0.5 * s[a] - o[a]) / dir[a]);
+        t0 = t0.max(lo.min(hi));
+        t1 = t1.min(lo.max(hi));
+    }
+    (t1 - t0).max(0.0)
+}
+
+#[test]
+fn uniform_slab_alpha_is_one_minus_transmittance_of_its_thickness() {
+    // A uniform box 1 × 1 × 0.5 of constant opacity A per voxel spacing δ:
+    // along a ray of chord L the alpha is 1 − (1 − A)^(L/δ), within one sample.
+    let a = 0.05;
+    let tf = TransferFunction {
+        curves: [
+            Curve::constant(1.0),
+            Curve::constant(0.5),
+            Curve::constant(0.25),
+            Curve::constant(a),
+        ],
+    };
+    let dims = [16, 16, 8];
+    let vol = uniform(dims, 1.0);
+    let shading = Shading {
+        ambient: 1.0,
+        diffuse: 0.0,
+        scattering: 0.0,
+    };
+    for (light, az, el) in [
+        (DVec3::Z, 0.0, 0.0),                        // h along the view: exact
+        (DVec3::new(-0.4, 0.6, 1.0), 25.0, 15.0),    // oblique slices
+        (DVec3::new(0.5, -0.3, -1.0), 200.0, -20.0), // back to front
+    ] {
+        let camera = Camera {
+            azimuth: az,
+            elevation: el,
+            width: 33,
+            height: 33,
+            ..Camera::default()
+        };
+        let l = Light {
+            dir: LightDir::Camera(light),
+            ..Light::default()
+        }
+        .world_dir(&camera);
+        let plan = Plan::new(&camera, l, [1.0, 1.0, 0.5], dims, 97, 32);
+        let img = production(&plan, &vol, &tf, shading);
+        let mut checked = 0;
+        for y in 0..33 {
+            for x in 0..33 {
+                let dir = camera.ray_dir(&plan.basis, x, y);
+                let len = chord(plan.eye, dir, plan.size);
+                if len < 0.05 {
+                    continue;
+                }
+                let p = img.get(x, y);
+                let alpha = p[3] as f64;
+                // Exponent n·Δ_eye/δ the samples sum to, against L/δ.
+                let got = (1.0 - alpha).ln() / (1.0 - a).ln();
+                let want = len / plan.voxel_spacing;
+                let one_sample = plan.eye_exponent(dir);
+                assert!(
+                    (got - want).abs() <= one_sample + 1e-6,
+                    "pixel ({x}, {y}): exponent {got} vs L/δ = {want} (one sample = {one_sample})"
+                );
+                let through_faces = (len - plan.size.z / dir.z.abs()).abs() < 1e-9;
+                if light == DVec3::Z && through_faces {
+                    assert!((got - want).abs() < 1e-4, "aligned slices are exact through the z faces: {got} vs {want}");
+                }
+                // With k_a = 1, k_d = 0 the colour is c·alpha.
+                assert!((p[1] as f64 - 0.5 * alpha).abs() < 1e-6);
+                checked += 1;
+            }
+        }
+        assert!(checked > 300, "only {checked} pixels checked");
+    }
+}
+
+#[test]
+fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
+    // 32³ voxels in the unit box, lit from the eye (l = v = +z, so h = +z
+    // and the planes are z = c_k). Density 1 in an occluder (layers k ≥ 24,
+    // x < 0 only) and a receiver (layers k ≤ 7, all x), 0 elsewhere. Opacity
+    // is 0 below density 0.99 and A at 1, so only samples between voxel-centre
+    // planes of the solid layers count, and their number follows from c_k.
+    let n = 32usize;
+    let mut data = vec![0f32; n * n * n];
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                if (k >= 24 && i < 16) || k <= 7 {
+                    data[i + n * (j + n * k)] = 1.0;
+                }
+            }
+        }
+    }
+    let vol = Densities { dims: [n; 3], data };
+    let a = 0.1;
+    let tf = TransferFunction {
+        curves: [
+            Curve::constant(1.0),
+            Curve::constant(1.0),
+            Curve::constant(1.0),
+            Curve::new(vec![(0.0, 0.0), (0.99, 0.0), (1.0, a)]).unwrap(),
+        ],
+    };
+    let camera = Camera {
+        width: 64,
+        height: 64,
+        ..Camera::default()
+    };
+    let slices = 64;
+    let plan = Plan::new(&camera, DVec3::Z, [1.0; 3], [n; 3], slices, 64);
+    assert!(plan.front_to_back && (plan.h - DVec3::Z).length() < 1e-15);
+    // Voxel-centre planes z_c(k) = (k + ½)/n − ½ bound the solid parts.
+    let zc = |k: usize| (k as f64 + 0.5) / n as f64 - 0.5;
+    let planes: Vec<f64> = (0..slices).map(|k| plan.plane(k)).collect();
+    let n_occ = planes.iter().filter(|&&c| c >= zc(24)).count();
+    let n_rec = planes.iter().filter(|&&c| c <= zc(7)).count();
+    assert_eq!((n_occ, n_rec), (15, 15));
+    let exp_l = plan.spacing / plan.voxel_spacing; // Δ/(l·h)/δ with l·h = 1
+    let alpha_l = 1.0 - (1.0f64 - a).powf(exp_l);
+
+    // The light buffer after the whole volume: (1 − α')^n on each side.
+    let (light, _) = light_pass(&plan, Field::whole(&vol), &tf, &Region::whole(), Shading::default());
+    for (x, n_solid) in [(-0.25, n_occ + n_rec), (0.25, n_rec)] {
+        let p = DVec3::new(x, 0.1, 0.0);
+        let t = light.lookup(&plan.light, p);
+        let want = (1.0 - alpha_l).powi(n_solid as i32);
+        assert!((t - want).abs() < 1e-12, "x = {x}: T = {t}, (1 − α')^{n_solid} = {want}");
+    }
+
+    // The picture: the j-th solid sample on a ray sees transmittance
+    // (1 − α'_l)^j and lies behind (1 − α'_e)^j, so
+    // C = α'_e·(1 − q^n)/(1 − q), q = (1 − α'_e)(1 − α'_l).
+    let img = production(&plan, &vol, &tf, Shading::default());
+    for (px, n_solid) in [(16usize, n_occ + n_rec), (47, n_rec)] {
+        let dir = camera.ray_dir(&plan.basis, px, 32);
+        let alpha_e = 1.0 - (1.0f64 - a).powf(plan.eye_exponent(dir));
+        let q = (1.0 - alpha_e) * (1.0 - alpha_l);
+        let want = alpha_e * (1.0 - q.powi(n_solid as i32)) / (1.0 - q);
+        let got = img.get(px, 32);
+        assert!((got[0] as f64 - want).abs() < 1e-6, "pixel {px}: {} vs {want}", got[0]);
+        let want_a = 1.0 - (1.0 - alpha_e).powi(n_solid as i32);
+        assert!((got[3] as f64 - want_a).abs() < 1e-6);
+    }
+    // The receiver's part behind the occluder is dimmed by exactly
+    // (1 − α'_l)^n_occ against its lit part (the same eye path length).
+    let shadowed = {
+        let dir = camera.ray_dir(&plan.basis, 16, 32);
+        let ae = 1.0 - (1.0f64 - a).powf(plan.eye_exponent(dir));
+        let q = (1.0 - ae) * (1.0 - alpha_l);
+        img.get(16, 32)[0] as f64 - ae * (1.0 - q.powi(n_occ as i32)) / (1.0 - q)
+    };
+    let lit = img.get(47, 32)[0] as f64;
+    let dir = camera.ray_dir(&plan.basis, 16, 32);
+    let ae = 1.0 - (1.0f64 - a).powf(plan.eye_exponent(dir));
+    let ratio = shadowed / lit / (1.0 - ae).powi(n_occ as i32);
+    assert!((ratio - (1.0 - alpha_l).powi(n_occ as i32)).abs() < 1e-5, "ratio {ratio}");
+}
+
+#[test]
+fn converges_with_the_slice_count() {
+    // A smooth blob, so the error is the slicing's, not aliasing.
+    let n = 32usize;
+    let mut data = Vec::with_capacity(n * n * n);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let p = [i, j, k].map(|v| (v as f64 + 0.5) / n as f64 - 0.5);
+                let r2 = (p[0] + 0.08).powi(2) + p[1].powi(2) + (p[2] - 0.05).powi(2);
+                data.push((-r2 / (2.0 * 0.18 * 0.18)).exp() as f32);
+            }
+        }
+    }
+    let vol = Densities { dims: [n; 3], data };
+    let tf = TransferFunction {
+        curves: [
+            Curve::constant(1.0),
+            Curve::new(vec![(0.0, 0.6), (1.0, 1.0)]).unwrap(),
+            Curve::new(vec![(0.0, 1.0), (1.0, 0.4)]).unwrap(),
+            Curve::new(vec![(0.0, 0.0), (1.0, 0.35)]).unwrap(),
+        ],
+    };
+    let camera = Camera {
+        azimuth: 30.0,
+        elevation: 20.0,
+        width: 40,
+        height: 40,
+        ..Camera::default()
+    };
+    let l = Light::default().world_dir(&camera);
+    let render = |slices| {
+        let plan = Plan::new(&camera, l, [1.0; 3], [n; 3], slices, 48);
+        production(&plan, &vol, &tf, Shading::default())
+    };
+    let truth = render(4096);
+    let err = |img: &Image| -> f64 {
+        img.pixels
+            .iter()
+            .zip(&truth.pixels)
+            .map(|(a, b)| (0..4).map(|c| (a[c] - b[c]).abs() as f64).sum::<f64>())
+            .sum::<f64>()
+            / img.pixels.len() as f64
+    };
+    let errs: Vec<f64> = [64, 128, 256, 512, 1024].iter().map(|&s| err(&render(s))).collect();
+    eprintln!("mean abs error against 4096 slices, N = 64..1024: {errs:?}");
+    for w in errs.windows(2) {
+        assert!(w[1] > 0.0);
+        assert!(w[0] / w[1] >= 1.5, "errors {errs:?}: ratio {} < 1.5", w[0] / w[1]);
+    }
+}
