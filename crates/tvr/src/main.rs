@@ -1,1 +1,458 @@
-fn main() {}
+//! `tvr`, the translucentvr command line: render, info, bench, demo. A thin
+//! binary: each command parses its flags, loads a scene and hands frames to
+//! the distributed frame (one rank here).
+
+mod demo;
+mod output;
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+use tvr_composite::{Image, LocalComm};
+use tvr_error::{FileError, Result};
+use tvr_mpi::{render_frame, FrameStats, Part};
+use tvr_render_cpu::{Field, Region, Shading};
+use tvr_scene::{Decomposition, DVec3, LightDir, Loaded, Overrides, Scene, TransferSource, MAX_ELEVATION};
+use tvr_slicing::Plan;
+
+#[derive(Parser)]
+#[command(
+    name = "tvr",
+    version,
+    about = "translucentvr: volumes with volumetric shadows and translucency by half-angle slicing"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to a PNG or NPY file (or an orbit of frames).
+    Render {
+        /// A seed 9-line config, a TOML scene, or a volume file.
+        scene: PathBuf,
+        /// Output file (.png or .npy); with --orbit, a folder.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Write N frames around the azimuth into the output folder.
+        #[arg(long, value_name = "N")]
+        orbit: Option<usize>,
+        #[command(flatten)]
+        flags: SceneFlags,
+    },
+    /// Print a volume's dims, voxel type, spacing, stored min/max/mean and histogram.
+    Info {
+        /// A volume file.
+        volume: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Time N frames orbiting the volume; print the median frame rate.
+    Bench {
+        /// A seed 9-line config, a TOML scene, or a volume file.
+        scene: PathBuf,
+        /// Number of frames.
+        #[arg(long, default_value_t = 20)]
+        frames: usize,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        flags: SceneFlags,
+    },
+    /// Render the built-in procedural volume (needs no files).
+    Demo {
+        /// Output file (.png or .npy).
+        #[arg(short, long, default_value = "demo.png")]
+        output: PathBuf,
+        #[command(flatten)]
+        flags: SceneFlags,
+    },
+}
+
+fn vec3(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .collect::<std::result::Result<_, _>>()?;
+    if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("expected three finite numbers x,y,z, found `{s}`"));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+fn pair(s: &str) -> std::result::Result<(f64, f64), String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .collect::<std::result::Result<_, _>>()?;
+    if v.len() != 2 {
+        return Err(format!("expected two numbers lo,hi, found `{s}`"));
+    }
+    Ok((v[0], v[1]))
+}
+
+fn decomposition(s: &str) -> std::result::Result<Decomposition, String> {
+    Decomposition::parse(s)
+}
+
+/// The settings every rendering command takes; they override the scene file.
+#[derive(Args, Clone, Default)]
+struct SceneFlags {
+    /// Image width in pixels [default: 512].
+    #[arg(long)]
+    width: Option<usize>,
+    /// Image height in pixels [default: 512].
+    #[arg(long)]
+    height: Option<usize>,
+    /// Camera azimuth in degrees; 0 looks down −z [default: 0].
+    #[arg(long, allow_negative_numbers = true)]
+    azimuth: Option<f64>,
+    /// Camera elevation in degrees, within ±89.9 [default: 0].
+    #[arg(long, allow_negative_numbers = true)]
+    elevation: Option<f64>,
+    /// Camera distance from the volume's centre [default: 2.5].
+    #[arg(long)]
+    distance: Option<f64>,
+    /// Vertical field of view in degrees [default: 30].
+    #[arg(long)]
+    fov: Option<f64>,
+    /// Number of slices [default: ⌈1.5·max dim⌉, or the config's].
+    #[arg(long)]
+    slices: Option<usize>,
+    /// Light-buffer (shadow-map) resolution [default: 512, or the config's].
+    #[arg(long = "shadow-res")]
+    shadow_res: Option<usize>,
+    /// Direction toward the light in camera coordinates [default: -0.4,0.6,1].
+    #[arg(long = "light-camera", value_parser = vec3, value_name = "X,Y,Z", allow_hyphen_values = true, conflicts_with = "light_world")]
+    light_camera: Option<[f64; 3]>,
+    /// Direction toward the light in world coordinates.
+    #[arg(long = "light-world", value_parser = vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    light_world: Option<[f64; 3]>,
+    /// k_a, the unshadowed part of each sample's colour [default: 0].
+    #[arg(long)]
+    ambient: Option<f64>,
+    /// k_d, the shadowed part [default: 1].
+    #[arg(long)]
+    diffuse: Option<f64>,
+    /// Background colour [default: 0,0,0].
+    #[arg(long, value_parser = vec3, value_name = "R,G,B")]
+    background: Option<[f64; 3]>,
+    /// Forward-scattering strength s (0: off) [default: 0].
+    #[arg(long)]
+    scattering: Option<f64>,
+    /// Normalisation range in stored units [default: 0..255 for 8-bit, else the data's min..max].
+    #[arg(long, value_parser = pair, value_name = "LO,HI", allow_hyphen_values = true)]
+    range: Option<(f64, f64)>,
+    /// Worker threads (0: all cores) [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// objdiv, halfvecdiv or auto (for distributed runs) [default: the config's, else objdiv].
+    #[arg(long, value_parser = decomposition)]
+    decomposition: Option<Decomposition>,
+}
+
+impl SceneFlags {
+    fn overrides(&self) -> Overrides {
+        let mut elevation = self.elevation;
+        if let Some(e) = elevation {
+            if e.abs() > MAX_ELEVATION {
+                let c = e.clamp(-MAX_ELEVATION, MAX_ELEVATION);
+                eprintln!("tvr: warning: --elevation {e} is beyond ±{MAX_ELEVATION}°; using {c}");
+                elevation = Some(c);
+            }
+        }
+        Overrides {
+            width: self.width,
+            height: self.height,
+            azimuth: self.azimuth,
+            elevation,
+            distance: self.distance,
+            fov: self.fov,
+            slices: self.slices,
+            shadow_res: self.shadow_res,
+            light: match (self.light_camera, self.light_world) {
+                (Some(v), _) => Some(LightDir::Camera(DVec3::from(v))),
+                (None, Some(v)) => Some(LightDir::World(DVec3::from(v))),
+                _ => None,
+            },
+            ambient: self.ambient,
+            diffuse: self.diffuse,
+            background: self.background,
+            scattering: self.scattering,
+            range: self.range,
+            threads: self.threads,
+            decomposition: self.decomposition,
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tvr: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cmd: Command) -> Result<()> {
+    match cmd {
+        Command::Render {
+            scene,
+            output,
+            orbit,
+            flags,
+        } => cmd_render(&scene, &output, orbit, &flags),
+        Command::Info { volume, json } => cmd_info(&volume, json),
+        Command::Bench {
+            scene,
+            frames,
+            json,
+            flags,
+        } => cmd_bench(&scene, frames, json, &flags),
+        Command::Demo { output, flags } => cmd_demo(&output, &flags),
+    }
+}
+
+/// Loads a scene file and applies the flags.
+fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
+    let mut scene = Scene::load(path)?;
+    scene.apply(&flags.overrides())?;
+    Ok(scene)
+}
+
+/// Sets the worker-thread count once for the process.
+fn set_threads(scene: &Scene) {
+    if let Some(n) = scene.render.threads {
+        // Fails only if already set, which leaves the earlier setting.
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    }
+}
+
+/// One frame of `scene` at its camera: the distributed frame with one rank.
+fn frame(scene: &Scene, data: &Loaded) -> (Image, FrameStats) {
+    let plan = Plan::new(
+        &scene.camera,
+        scene.light.world_dir(&scene.camera),
+        data.size,
+        data.densities.dims,
+        data.slices,
+        scene.render.shadow_res,
+    );
+    let part = Part {
+        field: Field::whole(&data.densities),
+        region: Region::whole(),
+    };
+    let (img, stats) = render_frame(
+        &LocalComm,
+        &plan,
+        &data.transfer,
+        Shading::from(&scene.light),
+        part,
+        &[0],
+        &[0],
+    );
+    (img.expect("rank 0 receives the frame"), stats)
+}
+
+fn progress(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    if std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::stderr());
+        if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} {elapsed}") {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_message(what.to_string());
+    } else {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar
+}
+
+fn cmd_render(path: &Path, output: &Path, orbit: Option<usize>, flags: &SceneFlags) -> Result<()> {
+    let scene = load_scene(path, flags)?;
+    match orbit {
+        None => {
+            output::check_writable(output)?;
+            set_threads(&scene);
+            let data = scene.load_data()?;
+            let (img, _) = frame(&scene, &data);
+            output::write_image(output, &img, scene.render.background)
+        }
+        Some(0) => Err(FileError::usage("--orbit must be at least 1")),
+        Some(n) => {
+            if output.exists() && !output.is_dir() {
+                return Err(FileError::new(output, "--orbit writes into a folder; this is a file"));
+            }
+            set_threads(&scene);
+            let data = scene.load_data()?;
+            std::fs::create_dir_all(output).map_err(|e| FileError::io(output, &e))?;
+            let bar = progress(n, "orbit");
+            let mut s = scene.clone();
+            for i in 0..n {
+                s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / n as f64;
+                let (img, _) = frame(&s, &data);
+                let file = output.join(format!("frame_{i:04}.png"));
+                output::write_image(&file, &img, scene.render.background)?;
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            println!("wrote {n} frames to {}", output.display());
+            Ok(())
+        }
+    }
+}
+
+fn cmd_info(path: &Path, json: bool) -> Result<()> {
+    if path.is_dir() {
+        return Err(FileError::new(path, "is a directory, not a file"));
+    }
+    let v = tvr_volume::read_volume(path)?;
+    let st = v.stats()?;
+    let hist = v.histogram(64)?;
+    if json {
+        let j = serde_json::json!({
+            "path": path.display().to_string(),
+            "dims": v.dims,
+            "voxel_type": v.voxel_type().name(),
+            "spacing": v.spacing,
+            "extent": v.extent,
+            "min": st.min,
+            "max": st.max,
+            "mean": st.mean,
+            "histogram": { "bins": hist.len(), "lo": st.min, "hi": st.max, "counts": hist },
+        });
+        println!("{}", serde_json::to_string_pretty(&j).expect("JSON of plain values"));
+        return Ok(());
+    }
+    println!("{}", path.display());
+    println!("  dims       {} x {} x {}", v.dims[0], v.dims[1], v.dims[2]);
+    println!("  voxel type {}", v.voxel_type().name());
+    println!("  spacing    {} {} {}", v.spacing[0], v.spacing[1], v.spacing[2]);
+    println!("  min        {}", st.min);
+    println!("  max        {}", st.max);
+    println!("  mean       {:.6}", st.mean);
+    println!("  histogram  (16 bins over min..max, log scale)");
+    let coarse: Vec<u64> = hist.chunks(4).map(|c| c.iter().sum()).collect();
+    let top = coarse.iter().map(|&c| ((c + 1) as f64).ln()).fold(0.0, f64::max);
+    let width = st.max - st.min;
+    for (b, &c) in coarse.iter().enumerate() {
+        let lo = st.min + width * b as f64 / coarse.len() as f64;
+        let bar = if top > 0.0 { (((c + 1) as f64).ln() / top * 40.0) as usize } else { 0 };
+        println!("  {lo:>12.4} {c:>10} {}", "#".repeat(bar));
+    }
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Result<()> {
+    if frames == 0 {
+        return Err(FileError::usage("--frames must be at least 1"));
+    }
+    let scene = load_scene(path, flags)?;
+    set_threads(&scene);
+    let data = scene.load_data()?;
+    let mut ms = Vec::with_capacity(frames);
+    let mut samples = 0u64;
+    let mut passes = [Vec::new(), Vec::new(), Vec::new()];
+    let bar = progress(frames, "bench");
+    let mut s = scene.clone();
+    let t_all = Instant::now();
+    for i in 0..frames {
+        s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / frames as f64;
+        let t = Instant::now();
+        let (_, st) = frame(&s, &data);
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+        samples += st.samples;
+        passes[0].push(st.pass1_ms);
+        passes[1].push(st.pass2_ms);
+        passes[2].push(st.pass3_ms);
+        bar.inc(1);
+    }
+    let total_s = t_all.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let (lo, hi) = (
+        ms.iter().cloned().fold(f64::INFINITY, f64::min),
+        ms.iter().cloned().fold(0.0, f64::max),
+    );
+    let med = median(&mut ms);
+    let sps = samples as f64 / total_s;
+    let threads = rayon::current_num_threads();
+    let [p1, p2, p3] = passes.map(|mut p| median(&mut p));
+    if json {
+        let j = serde_json::json!({
+            "scene": path.display().to_string(),
+            "fps": 1e3 / med,
+            "ms_per_frame": med,
+            "ms_min": lo,
+            "ms_max": hi,
+            "samples_per_second": sps,
+            "width": scene.camera.width,
+            "height": scene.camera.height,
+            "slices": data.slices,
+            "shadow_res": scene.render.shadow_res,
+            "ranks": 1,
+            "threads": threads,
+            "frames": frames,
+            "pass1_ms": p1,
+            "pass2_ms": p2,
+            "pass3_ms": p3,
+        });
+        println!("{}", serde_json::to_string_pretty(&j).expect("JSON of plain values"));
+    } else {
+        println!(
+            "{}: {} x {}, {} slices, {}² light buffer, 1 rank, {threads} threads, {frames} frames",
+            path.display(),
+            scene.camera.width,
+            scene.camera.height,
+            data.slices,
+            scene.render.shadow_res
+        );
+        println!("  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}", 1e3 / med);
+        println!("  {:.1} M samples/s", sps / 1e6);
+        println!("  passes (median ms): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
+    }
+    Ok(())
+}
+
+fn cmd_demo(output: &Path, flags: &SceneFlags) -> Result<()> {
+    output::check_writable(output)?;
+    let mut scene = Scene::for_volume("<demo volume>");
+    scene.transfer = TransferSource::Inline(demo::demo_transfer());
+    scene.camera.azimuth = 35.0;
+    scene.camera.elevation = 25.0;
+    scene.render.slices = Some(256);
+    scene.render.background = [0.08, 0.08, 0.1];
+    scene.apply(&flags.overrides())?;
+    set_threads(&scene);
+    let data = scene.classify(&demo::demo_volume())?;
+    let t = Instant::now();
+    let (img, _) = frame(&scene, &data);
+    output::write_image(output, &img, scene.render.background)?;
+    println!(
+        "wrote {} ({} x {}, {} slices, {:.2} s)",
+        output.display(),
+        scene.camera.width,
+        scene.camera.height,
+        data.slices,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,79 @@
+//! The distributed frame of translucentvr: the seed's three passes, written
+//! once against [`tvr_composite::Comm`]. A single-process run is this code
+//! with one rank and [`tvr_composite::LocalComm`]; the MPI communicator
+//! plugs into the same calls.
+//!
+//! 1. Pass 1: each rank's light transmittance of its region; an exclusive
+//!    scan with multiplication along the light order gives every rank its
+//!    initial light buffer.
+//! 2. Pass 2: each rank renders its region from that buffer into a framelet.
+//! 3. Pass 3: framelets composited with *over* in eye order; rank 0 gets the
+//!    frame.
+
+use std::time::Instant;
+use tvr_composite::{Comm, Image};
+use tvr_render_cpu::{light_pass, render_pass, Field, LightBuffer, Region, Shading};
+use tvr_slicing::Plan;
+use tvr_transfer::TransferFunction;
+
+/// Per-frame counters of one rank, as IceT keeps them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameStats {
+    /// Milliseconds in pass 1 (light-only pass and the scan).
+    pub pass1_ms: f64,
+    /// Milliseconds in pass 2 (rendering the region).
+    pub pass2_ms: f64,
+    /// Milliseconds in pass 3 (compositing).
+    pub pass3_ms: f64,
+    /// Volume samples evaluated (after skipping).
+    pub samples: u64,
+}
+
+/// One rank's share of a frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Part<'a> {
+    /// The densities this rank holds.
+    pub field: Field<'a>,
+    /// The texture coordinates it owns.
+    pub region: Region,
+}
+
+/// Renders one frame on every rank of `comm`; rank 0 gets the image.
+/// `light_order` and `eye_order` list the ranks front first along the light
+/// and along the eye.
+pub fn render_frame(
+    comm: &dyn Comm,
+    plan: &Plan,
+    tf: &TransferFunction,
+    shading: Shading,
+    part: Part<'_>,
+    light_order: &[usize],
+    eye_order: &[usize],
+) -> (Option<Image>, FrameStats) {
+    let mut stats = FrameStats::default();
+    let t0 = Instant::now();
+    let res = plan.light.res;
+    // Pass 1: the last rank along the light feeds nobody, so it skips the
+    // light-only pass (with one rank, nobody computes it).
+    let is_last = light_order.last() == Some(&comm.rank());
+    let mut map = if is_last {
+        vec![1.0f32; res * res]
+    } else {
+        let (light, s) = light_pass(plan, part.field, tf, &part.region, shading);
+        stats.samples += s.samples;
+        light.to_f32()
+    };
+    comm.exscan_multiply(&mut map, light_order);
+    let initial = LightBuffer::from_f32(res, &map);
+    stats.pass1_ms = t0.elapsed().as_secs_f64() * 1e3;
+
+    let t1 = Instant::now();
+    let (framelet, s) = render_pass(plan, part.field, tf, &part.region, shading, initial);
+    stats.samples += s.samples;
+    stats.pass2_ms = t1.elapsed().as_secs_f64() * 1e3;
+
+    let t2 = Instant::now();
+    let image = comm.composite_over(framelet, eye_order, plan.camera.width, plan.camera.height);
+    stats.pass3_ms = t2.elapsed().as_secs_f64() * 1e3;
+    (image, stats)
+}
