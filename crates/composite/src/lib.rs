@@ -67,7 +67,12 @@ mod tests {
         c.exscan_multiply(&mut m, &[0]);
         assert_eq!(m, vec![1.0; 4]);
         let f = Framelet {
-            rect: Rect { x: 1, y: 0, w: 1, h: 2 },
+            rect: Rect {
+                x: 1,
+                y: 0,
+                w: 1,
+                h: 2,
+            },
             pixels: vec![[0.1, 0.2, 0.3, 0.5], [0.0, 0.0, 0.0, 0.25]],
         };
         let img = c.composite_over(f, &[0], 3, 2).unwrap();

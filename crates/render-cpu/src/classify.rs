@@ -61,7 +61,12 @@ impl Classifier {
     pub fn rgba(&self, d: f64) -> [f64; 4] {
         let (j, t) = self.segment(d);
         let (b, s) = (&self.base[j], &self.slope[j]);
-        [b[0] + s[0] * t, b[1] + s[1] * t, b[2] + s[2] * t, b[3] + s[3] * t]
+        [
+            b[0] + s[0] * t,
+            b[1] + s[1] * t,
+            b[2] + s[2] * t,
+            b[3] + s[3] * t,
+        ]
     }
 }
 

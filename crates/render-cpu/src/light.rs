@@ -2,8 +2,8 @@
 //! origin perpendicular to `l`, its bilinear lookup, and the optional
 //! forward-scattering blur.
 
-use tvr_slicing::LightFrame;
 use tvr_scene::DVec3;
+use tvr_slicing::LightFrame;
 
 /// Transmittance per texel, `i` fastest, initialised to 1.
 #[derive(Debug, Clone, PartialEq)]

@@ -30,7 +30,12 @@ struct Bounds {
 /// Bounds of points given in continuous pixel/texel coordinates (centre of
 /// `i` at `i`), grown by one for rounding, within `[0, w) × [0, h)`.
 fn bounds_of(pts: impl Iterator<Item = (f64, f64)>, w: usize, h: usize) -> Option<Bounds> {
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (x, y) in pts {
         x0 = x0.min(x);
         x1 = x1.max(x);
@@ -91,7 +96,12 @@ pub fn screen_rect(plan: &Plan, region: &Region) -> Rect {
     match project(plan, &corners) {
         None => full,
         Some(px) => match bounds_of(px.into_iter(), w, h) {
-            None => Rect { x: 0, y: 0, w: 0, h: 0 },
+            None => Rect {
+                x: 0,
+                y: 0,
+                w: 0,
+                h: 0,
+            },
             Some(b) => Rect {
                 x: b.x0,
                 y: b.y0,
@@ -154,7 +164,12 @@ impl Ctx<'_> {
             .sum();
         self.samples.fetch_add(count, Ordering::Relaxed);
         if self.shading.scattering > 0.0 {
-            light.blur(scatter_sigma(self.shading.scattering, plan.spacing, plan.l_dot_h(), frame));
+            light.blur(scatter_sigma(
+                self.shading.scattering,
+                plan.spacing,
+                plan.l_dot_h(),
+                frame,
+            ));
         }
     }
 
@@ -273,7 +288,7 @@ pub fn render_pass(
                             let ray = ry[base + xi];
                             // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
                             let t = (c - eye_h) * ray.inv_dh;
-                            if !(t > 0.0) || !ray.inv_dh.is_finite() {
+                            if t.is_nan() || t <= 0.0 || !ray.inv_dh.is_finite() {
                                 continue;
                             }
                             let p = plan.eye + t * ray.dir;

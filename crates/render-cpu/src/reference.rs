@@ -90,7 +90,12 @@ fn blur(light: &mut [f64], res: usize, sigma: f64) {
 }
 
 /// Renders the whole volume: premultiplied RGBA, `H × W`, row 0 the top.
-pub fn render(plan: &Plan, vol: &Densities, tf: &TransferFunction, shading: Shading) -> Vec<[f64; 4]> {
+pub fn render(
+    plan: &Plan,
+    vol: &Densities,
+    tf: &TransferFunction,
+    shading: Shading,
+) -> Vec<[f64; 4]> {
     let cam = &plan.camera;
     let (w, h) = (cam.width, cam.height);
     let res = plan.light.res;
@@ -101,7 +106,7 @@ pub fn render(plan: &Plan, vol: &Densities, tf: &TransferFunction, shading: Shad
     let u_of = |p: DVec3| p / plan.size + DVec3::splat(0.5); // u = p/s + ½
     for k in 0..plan.slices {
         let c = plan.plane(k); // c_k = c_max − (k + ½)Δ
-        // Eye pass: slice k drawn with T_k.
+                               // Eye pass: slice k drawn with T_k.
         for y in 0..h {
             for x in 0..w {
                 let dir = cam.ray_dir(&plan.basis, x, y);
@@ -123,7 +128,8 @@ pub fn render(plan: &Plan, vol: &Densities, tf: &TransferFunction, shading: Shad
                 let src = [shade * r, shade * g, shade * b, alpha];
                 let dst = eye_buf[x + w * y];
                 eye_buf[x + w * y] = if plan.front_to_back {
-                    std::array::from_fn(|ch| dst[ch] + (1.0 - dst[3]) * src[ch]) // dst over src
+                    std::array::from_fn(|ch| dst[ch] + (1.0 - dst[3]) * src[ch])
+                // dst over src
                 } else {
                     std::array::from_fn(|ch| src[ch] + (1.0 - alpha) * dst[ch]) // src over dst
                 };

@@ -58,7 +58,11 @@ fn production_equals_scalar_reference_on_random_scenes() {
             dims,
             data: (0..n).map(|_| rng.next() as f32).collect(),
         };
-        let extent = [rng.range(0.3, 1.0), rng.range(0.3, 1.0), rng.range(0.3, 1.0)];
+        let extent = [
+            rng.range(0.3, 1.0),
+            rng.range(0.3, 1.0),
+            rng.range(0.3, 1.0),
+        ];
         let m = extent.iter().cloned().fold(0.0, f64::max);
         let size = extent.map(|e| e / m);
         let tf = TransferFunction {
@@ -78,7 +82,11 @@ fn production_equals_scalar_reference_on_random_scenes() {
             height: rng.int(16, 36),
         };
         // Half the cases put the light behind the volume (back to front).
-        let mut dir = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(0.2, 1.0));
+        let mut dir = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(0.2, 1.0),
+        );
         if case % 2 == 1 {
             dir.z = -dir.z;
         }
@@ -90,7 +98,11 @@ fn production_equals_scalar_reference_on_random_scenes() {
             },
             ambient: rng.range(0.0, 0.3),
             diffuse: rng.range(0.5, 1.0),
-            scattering: if case % 3 == 0 { rng.range(0.05, 0.5) } else { 0.0 },
+            scattering: if case % 3 == 0 {
+                rng.range(0.05, 0.5)
+            } else {
+                0.0
+            },
         };
         let plan = Plan::new(
             &camera,
@@ -120,10 +132,16 @@ fn production_equals_scalar_reference_on_random_scenes() {
         }
         assert!(max <= 1e-5, "case {case}: max abs difference {max:e}");
         worst = worst.max(max);
-        assert!(covered > 0, "case {case} renders nothing: a vacuous comparison");
+        assert!(
+            covered > 0,
+            "case {case} renders nothing: a vacuous comparison"
+        );
     }
     eprintln!("worst max abs difference over all cases: {worst:e}");
-    assert!(ftb >= 6 && btf >= 6, "both eye orders: {ftb} front-to-back, {btf} back-to-front");
+    assert!(
+        ftb >= 6 && btf >= 6,
+        "both eye orders: {ftb} front-to-back, {btf} back-to-front"
+    );
 }
 
 fn uniform(dims: [usize; 3], d: f32) -> Densities {
@@ -203,7 +221,10 @@ fn uniform_slab_alpha_is_one_minus_transmittance_of_its_thickness() {
                 );
                 let through_faces = (len - plan.size.z / dir.z.abs()).abs() < 1e-9;
                 if light == DVec3::Z && through_faces {
-                    assert!((got - want).abs() < 1e-4, "aligned slices are exact through the z faces: {got} vs {want}");
+                    assert!(
+                        (got - want).abs() < 1e-4,
+                        "aligned slices are exact through the z faces: {got} vs {want}"
+                    );
                 }
                 // With k_a = 1, k_d = 0 the colour is c·alpha.
                 assert!((p[1] as f64 - 0.5 * alpha).abs() < 1e-6);
@@ -260,12 +281,21 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
     let alpha_l = 1.0 - (1.0f64 - a).powf(exp_l);
 
     // The light buffer after the whole volume: (1 − α')^n on each side.
-    let (light, _) = light_pass(&plan, Field::whole(&vol), &tf, &Region::whole(), Shading::default());
+    let (light, _) = light_pass(
+        &plan,
+        Field::whole(&vol),
+        &tf,
+        &Region::whole(),
+        Shading::default(),
+    );
     for (x, n_solid) in [(-0.25, n_occ + n_rec), (0.25, n_rec)] {
         let p = DVec3::new(x, 0.1, 0.0);
         let t = light.lookup(&plan.light, p);
         let want = (1.0 - alpha_l).powi(n_solid as i32);
-        assert!((t - want).abs() < 1e-12, "x = {x}: T = {t}, (1 − α')^{n_solid} = {want}");
+        assert!(
+            (t - want).abs() < 1e-12,
+            "x = {x}: T = {t}, (1 − α')^{n_solid} = {want}"
+        );
     }
 
     // The picture: the j-th solid sample on a ray sees transmittance
@@ -278,7 +308,11 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
         let q = (1.0 - alpha_e) * (1.0 - alpha_l);
         let want = alpha_e * (1.0 - q.powi(n_solid as i32)) / (1.0 - q);
         let got = img.get(px, 32);
-        assert!((got[0] as f64 - want).abs() < 1e-6, "pixel {px}: {} vs {want}", got[0]);
+        assert!(
+            (got[0] as f64 - want).abs() < 1e-6,
+            "pixel {px}: {} vs {want}",
+            got[0]
+        );
         let want_a = 1.0 - (1.0 - alpha_e).powi(n_solid as i32);
         assert!((got[3] as f64 - want_a).abs() < 1e-6);
     }
@@ -294,7 +328,10 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
     let dir = camera.ray_dir(&plan.basis, 16, 32);
     let ae = 1.0 - (1.0f64 - a).powf(plan.eye_exponent(dir));
     let ratio = shadowed / lit / (1.0 - ae).powi(n_occ as i32);
-    assert!((ratio - (1.0 - alpha_l).powi(n_occ as i32)).abs() < 1e-5, "ratio {ratio}");
+    assert!(
+        (ratio - (1.0 - alpha_l).powi(n_occ as i32)).abs() < 1e-5,
+        "ratio {ratio}"
+    );
 }
 
 #[test]
@@ -341,10 +378,17 @@ fn converges_with_the_slice_count() {
             .sum::<f64>()
             / img.pixels.len() as f64
     };
-    let errs: Vec<f64> = [64, 128, 256, 512, 1024].iter().map(|&s| err(&render(s))).collect();
+    let errs: Vec<f64> = [64, 128, 256, 512, 1024]
+        .iter()
+        .map(|&s| err(&render(s)))
+        .collect();
     eprintln!("mean abs error against 4096 slices, N = 64..1024: {errs:?}");
     for w in errs.windows(2) {
         assert!(w[1] > 0.0);
-        assert!(w[0] / w[1] >= 1.5, "errors {errs:?}: ratio {} < 1.5", w[0] / w[1]);
+        assert!(
+            w[0] / w[1] >= 1.5,
+            "errors {errs:?}: ratio {} < 1.5",
+            w[0] / w[1]
+        );
     }
 }

@@ -215,9 +215,11 @@ fn is_volume_name(path: &Path) -> bool {
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
-    [".volume", ".nrrd", ".nhdr", ".mhd", ".mha", ".vti", ".nii", ".nii.gz", ".raw"]
-        .iter()
-        .any(|e| name.ends_with(e))
+    [
+        ".volume", ".nrrd", ".nhdr", ".mhd", ".mha", ".vti", ".nii", ".nii.gz", ".raw",
+    ]
+    .iter()
+    .any(|e| name.ends_with(e))
 }
 
 impl Scene {
@@ -325,11 +327,20 @@ impl Scene {
             ("--scattering", self.light.scattering),
         ] {
             if !(x.is_finite() && x >= 0.0) {
-                return Err(FileError::usage(format!("{name} {x}: must be a number ≥ 0")));
+                return Err(FileError::usage(format!(
+                    "{name} {x}: must be a number ≥ 0"
+                )));
             }
         }
-        if self.render.background.iter().any(|b| !(0.0..=1.0).contains(b)) {
-            return Err(FileError::usage("--background r,g,b: each must lie in [0, 1]"));
+        if self
+            .render
+            .background
+            .iter()
+            .any(|b| !(0.0..=1.0).contains(b))
+        {
+            return Err(FileError::usage(
+                "--background r,g,b: each must lie in [0, 1]",
+            ));
         }
         if let Some((lo, hi)) = self.range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -397,7 +408,8 @@ mod tests {
         p
     }
 
-    const CFG: &str = "v.volume\nR.curve\nG.curve\nB.curve\nA.curve\n300\n512\nflipped\nhalfvecdiv\n";
+    const CFG: &str =
+        "v.volume\nR.curve\nG.curve\nB.curve\nA.curve\n300\n512\nflipped\nhalfvecdiv\n";
 
     #[test]
     fn seed_config_parses_relative_paths() {
@@ -432,7 +444,10 @@ mod tests {
             assert_eq!(e.line, *line, "case {i}: {e}");
         }
         let p = tmp("bin.cfg", &[0u8, 159, 146, 150, 1, 2]);
-        assert!(Scene::load(&p).unwrap_err().message.contains("not a text file"));
+        assert!(Scene::load(&p)
+            .unwrap_err()
+            .message
+            .contains("not a text file"));
     }
 
     #[test]
@@ -489,7 +504,10 @@ threads = 1
         let p = tmp("bad.toml", b"volume = \"v.nrrd\"\n[camera]\nwidht = 3\n");
         let e = Scene::load(&p).unwrap_err();
         assert_eq!(e.line, Some(3), "{e}");
-        let p = tmp("bad2.toml", b"volume = \"v.nrrd\"\n[render]\nslices = \"many\"\n");
+        let p = tmp(
+            "bad2.toml",
+            b"volume = \"v.nrrd\"\n[render]\nslices = \"many\"\n",
+        );
         assert_eq!(Scene::load(&p).unwrap_err().line, Some(3));
     }
 

@@ -36,11 +36,18 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     let count = |n: usize, what: &str| -> Result<usize> {
         match lines[n].parse::<usize>() {
             Ok(v) if v > 0 => Ok(v),
-            Ok(_) => Err(FileError::at_line(path, n + 1, format!("{what} must be at least 1, found 0"))),
+            Ok(_) => Err(FileError::at_line(
+                path,
+                n + 1,
+                format!("{what} must be at least 1, found 0"),
+            )),
             Err(_) => Err(FileError::at_line(
                 path,
                 n + 1,
-                format!("{what} must be a positive whole number, found `{}`", lines[n]),
+                format!(
+                    "{what} must be a positive whole number, found `{}`",
+                    lines[n]
+                ),
             )),
         }
     };
@@ -57,12 +64,13 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
             ))
         }
     };
-    let decomposition = Decomposition::parse(lines[8])
-        .map_err(|m| FileError::at_line(path, 9, m))?;
+    let decomposition =
+        Decomposition::parse(lines[8]).map_err(|m| FileError::at_line(path, 9, m))?;
     let mut scene = Scene::for_volume(rel(lines[0]));
     scene.path = path.to_path_buf();
     scene.flipped = flipped;
-    scene.transfer = TransferSource::Files([rel(lines[1]), rel(lines[2]), rel(lines[3]), rel(lines[4])]);
+    scene.transfer =
+        TransferSource::Files([rel(lines[1]), rel(lines[2]), rel(lines[3]), rel(lines[4])]);
     scene.render.slices = Some(slices);
     scene.render.shadow_res = shadow_res;
     scene.render.decomposition = decomposition;

@@ -100,7 +100,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     scene.flipped = file.flipped;
     scene.range = file.range.map(|[a, b]| (a, b));
     if let Some(d) = &file.decomposition {
-        scene.render.decomposition = Decomposition::parse(d).map_err(|m| err("decomposition", m))?;
+        scene.render.decomposition =
+            Decomposition::parse(d).map_err(|m| err("decomposition", m))?;
     }
     if let Some(t) = file.transfer {
         let all = [t.red, t.green, t.blue, t.alpha];
@@ -156,6 +157,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         scene.render.background = b;
     }
     scene.render.threads = r.threads.filter(|&t| t > 0);
-    scene.validate().map_err(|e| FileError::new(path, e.message))?;
+    scene
+        .validate()
+        .map_err(|e| FileError::new(path, e.message))?;
     Ok(scene)
 }

@@ -46,14 +46,18 @@ impl LightFrame {
     /// `q = (−a + (i + ½)·2a/R)·e_x + (−a + (j + ½)·2a/R)·e_y`.
     pub fn texel_centre(&self, i: usize, j: usize) -> DVec3 {
         let step = 2.0 * self.a / self.res as f64;
-        (-self.a + (i as f64 + 0.5) * step) * self.e_x + (-self.a + (j as f64 + 0.5) * step) * self.e_y
+        (-self.a + (i as f64 + 0.5) * step) * self.e_x
+            + (-self.a + (j as f64 + 0.5) * step) * self.e_y
     }
 
     /// Continuous texel coordinates of a lookup at `p`:
     /// `s = (p·e_x + a)·R/(2a) − ½`, `t = (p·e_y + a)·R/(2a) − ½`.
     pub fn coords(&self, p: DVec3) -> (f64, f64) {
         let k = self.res as f64 / (2.0 * self.a);
-        ((p.dot(self.e_x) + self.a) * k - 0.5, (p.dot(self.e_y) + self.a) * k - 0.5)
+        (
+            (p.dot(self.e_x) + self.a) * k - 0.5,
+            (p.dot(self.e_y) + self.a) * k - 0.5,
+        )
     }
 
     /// World units per texel, `2a/R`.

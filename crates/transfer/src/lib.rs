@@ -96,7 +96,9 @@ impl Curve {
                 s.parse::<f64>()
                     .ok()
                     .filter(|v| v.is_finite())
-                    .ok_or_else(|| FileError::at_line(path, n + 1, format!("`{s}` is not a number")))
+                    .ok_or_else(|| {
+                        FileError::at_line(path, n + 1, format!("`{s}` is not a number"))
+                    })
             };
             points.push((num(xs)?, num(ys)?));
             lines.push(n + 1);
@@ -121,15 +123,17 @@ impl Curve {
     /// Reads a `.curve` file.
     pub fn read(path: &Path) -> Result<Curve> {
         let bytes = std::fs::read(path).map_err(|e| FileError::io(path, &e))?;
-        let text = std::str::from_utf8(&bytes)
-            .map_err(|_| FileError::new(path, "is not a text file (curve files are `x y` lines)"))?;
+        let text = std::str::from_utf8(&bytes).map_err(|_| {
+            FileError::new(path, "is not a text file (curve files are `x y` lines)")
+        })?;
         Curve::parse(text, path)
     }
 
     /// The file text [`Curve::parse`] reads back exactly (`{:?}` prints the
     /// shortest decimal that round-trips an `f64`).
     pub fn to_text(&self, channel: &str) -> String {
-        let mut s = format!("# {channel} transfer curve: one control point \"density value\" per line\n");
+        let mut s =
+            format!("# {channel} transfer curve: one control point \"density value\" per line\n");
         for &(x, y) in &self.points {
             s.push_str(&format!("{x:?} {y:?}\n"));
         }
@@ -233,14 +237,18 @@ pub fn otsu(hist: &[u64]) -> f64 {
         return 0.5;
     }
     let centre = |i: usize| (i as f64 + 0.5) / nb as f64;
-    let sum_all: f64 = hist.iter().enumerate().map(|(i, &c)| c as f64 * centre(i)).sum();
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| c as f64 * centre(i))
+        .sum();
     let (mut w0, mut sum0) = (0.0, 0.0);
     // Edges of equal best variance form a plateau where a gap separates the
     // classes; its middle is the most robust choice.
     let (mut best, mut first_edge, mut last_edge) = (-1.0f64, 0.5, 0.5);
-    for i in 0..nb - 1 {
-        w0 += hist[i] as f64;
-        sum0 += hist[i] as f64 * centre(i);
+    for (i, &count) in hist.iter().enumerate().take(nb - 1) {
+        w0 += count as f64;
+        sum0 += count as f64 * centre(i);
         let w1 = total - w0;
         if w0 == 0.0 || w1 == 0.0 {
             continue;

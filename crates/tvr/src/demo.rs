@@ -28,8 +28,15 @@ fn value_noise(p: [f64; 3], seed: u64) -> f64 {
     let mut acc = 0.0;
     for c in 0..8 {
         let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
-        let w: f64 = (0..3).map(|a| if o[a] == 1 { f[a] } else { 1.0 - f[a] }).product();
-        acc += w * hash(b[0] + o[0] as i64, b[1] + o[1] as i64, b[2] + o[2] as i64, seed);
+        let w: f64 = (0..3)
+            .map(|a| if o[a] == 1 { f[a] } else { 1.0 - f[a] })
+            .product();
+        acc += w * hash(
+            b[0] + o[0] as i64,
+            b[1] + o[1] as i64,
+            b[2] + o[2] as i64,
+            seed,
+        );
     }
     acc
 }
@@ -61,7 +68,9 @@ pub fn demo_volume() -> Volume {
                 // A noise cloud, fading out toward a sphere of radius 0.9.
                 let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
                 let fall = (1.0 - r / 0.9).clamp(0.0, 1.0);
-                let cloud = (fbm(p.map(|c| c * 3.0 + 10.0)) * 1.6 - 0.45).clamp(0.0, 1.0) * fall.sqrt() * 0.6;
+                let cloud = (fbm(p.map(|c| c * 3.0 + 10.0)) * 1.6 - 0.45).clamp(0.0, 1.0)
+                    * fall.sqrt()
+                    * 0.6;
                 v.push((255.0 * torus.max(cloud)).round() as u8);
             }
         }
@@ -78,7 +87,14 @@ pub fn demo_transfer() -> TransferFunction {
             c(&[(0.0, 0.55), (0.5, 0.75), (0.8, 1.0), (1.0, 1.0)]),
             c(&[(0.0, 0.7), (0.5, 0.8), (0.8, 0.55), (1.0, 0.5)]),
             c(&[(0.0, 1.0), (0.5, 0.95), (0.8, 0.25), (1.0, 0.2)]),
-            c(&[(0.0, 0.0), (0.06, 0.0), (0.3, 0.025), (0.6, 0.05), (0.8, 0.5), (1.0, 0.6)]),
+            c(&[
+                (0.0, 0.0),
+                (0.06, 0.0),
+                (0.3, 0.025),
+                (0.6, 0.05),
+                (0.8, 0.5),
+                (1.0, 0.6),
+            ]),
         ],
     }
 }

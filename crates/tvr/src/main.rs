@@ -15,7 +15,9 @@ use tvr_composite::{Image, LocalComm};
 use tvr_error::{FileError, Result};
 use tvr_mpi::{render_frame, FrameStats, Part};
 use tvr_render_cpu::{Field, Region, Shading};
-use tvr_scene::{Decomposition, DVec3, LightDir, Loaded, Overrides, Scene, TransferSource, MAX_ELEVATION};
+use tvr_scene::{
+    DVec3, Decomposition, LightDir, Loaded, Overrides, Scene, TransferSource, MAX_ELEVATION,
+};
 use tvr_slicing::Plan;
 
 #[derive(Parser)]
@@ -78,7 +80,11 @@ enum Command {
 fn vec3(s: &str) -> std::result::Result<[f64; 3], String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{p}` is not a number"))
+        })
         .collect::<std::result::Result<_, _>>()?;
     if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
         return Err(format!("expected three finite numbers x,y,z, found `{s}`"));
@@ -89,7 +95,11 @@ fn vec3(s: &str) -> std::result::Result<[f64; 3], String> {
 fn pair(s: &str) -> std::result::Result<(f64, f64), String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{p}` is not a number"))
+        })
         .collect::<std::result::Result<_, _>>()?;
     if v.len() != 2 {
         return Err(format!("expected two numbers lo,hi, found `{s}`"));
@@ -233,7 +243,9 @@ fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
 fn set_threads(scene: &Scene) {
     if let Some(n) = scene.render.threads {
         // Fails only if already set, which leaves the earlier setting.
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
     }
 }
 
@@ -290,7 +302,10 @@ fn cmd_render(path: &Path, output: &Path, orbit: Option<usize>, flags: &SceneFla
         Some(0) => Err(FileError::usage("--orbit must be at least 1")),
         Some(n) => {
             if output.exists() && !output.is_dir() {
-                return Err(FileError::new(output, "--orbit writes into a folder; this is a file"));
+                return Err(FileError::new(
+                    output,
+                    "--orbit writes into a folder; this is a file",
+                ));
             }
             set_threads(&scene);
             let data = scene.load_data()?;
@@ -330,23 +345,36 @@ fn cmd_info(path: &Path, json: bool) -> Result<()> {
             "mean": st.mean,
             "histogram": { "bins": hist.len(), "lo": st.min, "hi": st.max, "counts": hist },
         });
-        println!("{}", serde_json::to_string_pretty(&j).expect("JSON of plain values"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&j).expect("JSON of plain values")
+        );
         return Ok(());
     }
     println!("{}", path.display());
     println!("  dims       {} x {} x {}", v.dims[0], v.dims[1], v.dims[2]);
     println!("  voxel type {}", v.voxel_type().name());
-    println!("  spacing    {} {} {}", v.spacing[0], v.spacing[1], v.spacing[2]);
+    println!(
+        "  spacing    {} {} {}",
+        v.spacing[0], v.spacing[1], v.spacing[2]
+    );
     println!("  min        {}", st.min);
     println!("  max        {}", st.max);
     println!("  mean       {:.6}", st.mean);
     println!("  histogram  (16 bins over min..max, log scale)");
     let coarse: Vec<u64> = hist.chunks(4).map(|c| c.iter().sum()).collect();
-    let top = coarse.iter().map(|&c| ((c + 1) as f64).ln()).fold(0.0, f64::max);
+    let top = coarse
+        .iter()
+        .map(|&c| ((c + 1) as f64).ln())
+        .fold(0.0, f64::max);
     let width = st.max - st.min;
     for (b, &c) in coarse.iter().enumerate() {
         let lo = st.min + width * b as f64 / coarse.len() as f64;
-        let bar = if top > 0.0 { (((c + 1) as f64).ln() / top * 40.0) as usize } else { 0 };
+        let bar = if top > 0.0 {
+            (((c + 1) as f64).ln() / top * 40.0) as usize
+        } else {
+            0
+        };
         println!("  {lo:>12.4} {c:>10} {}", "#".repeat(bar));
     }
     Ok(())
@@ -415,7 +443,10 @@ fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Resu
             "pass2_ms": p2,
             "pass3_ms": p3,
         });
-        println!("{}", serde_json::to_string_pretty(&j).expect("JSON of plain values"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&j).expect("JSON of plain values")
+        );
     } else {
         println!(
             "{}: {} x {}, {} slices, {}² light buffer, 1 rank, {threads} threads, {frames} frames",
@@ -425,7 +456,10 @@ fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Resu
             data.slices,
             scene.render.shadow_res
         );
-        println!("  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}", 1e3 / med);
+        println!(
+            "  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}",
+            1e3 / med
+        );
         println!("  {:.1} M samples/s", sps / 1e6);
         println!("  passes (median ms): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
     }

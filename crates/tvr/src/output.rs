@@ -19,13 +19,15 @@ pub enum Format {
 
 /// The format `path` names, or an error naming it.
 pub fn format_of(path: &Path) -> Result<Format> {
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("png") => Ok(Format::Png),
         Some("npy") => Ok(Format::Npy),
-        _ => Err(FileError::new(
-            path,
-            "output must end in .png or .npy",
-        )),
+        _ => Err(FileError::new(path, "output must end in .png or .npy")),
     }
 }
 
@@ -38,7 +40,10 @@ pub fn check_writable(path: &Path) -> Result<Format> {
     }
     let dir = parent(path);
     if !dir.is_dir() {
-        return Err(FileError::new(path, format!("folder {} does not exist", dir.display())));
+        return Err(FileError::new(
+            path,
+            format!("folder {} does not exist", dir.display()),
+        ));
     }
     Ok(f)
 }
@@ -89,7 +94,10 @@ pub fn png_bytes(img: &Image, background: [f64; 3]) -> Vec<u8> {
 /// Writes `bytes` to `path` atomically (temporary file, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = parent(path);
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -123,7 +131,9 @@ mod tests {
         let hl = u16::from_le_bytes([b[8], b[9]]) as usize;
         assert_eq!((10 + hl) % 64, 0);
         assert_eq!(b.len(), 10 + hl + 3 * 2 * 16);
-        assert!(std::str::from_utf8(&b[10..10 + hl]).unwrap().contains("(2, 3, 4)"));
+        assert!(std::str::from_utf8(&b[10..10 + hl])
+            .unwrap()
+            .contains("(2, 3, 4)"));
     }
 
     #[test]
