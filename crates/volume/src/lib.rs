@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
 
 mod read;
-pub use read::read_volume;
+pub use read::{read_volume, read_volume_with, Format, ReadOptions, FORMATS};
 
 /// The stored type of one voxel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -119,11 +119,13 @@ impl Samples {
     }
 
     /// Voxel `i` as a double.
+    #[allow(clippy::unnecessary_cast)] // the f64 arm of the macro
     pub fn get(&self, i: usize) -> f64 {
         each_samples!(self, v => v[i] as f64)
     }
 
     /// Calls `f` on every voxel, as doubles, in storage order.
+    #[allow(clippy::unnecessary_cast)] // the f64 arm of the macro
     pub fn for_each(&self, mut f: impl FnMut(f64)) {
         each_samples!(self, v => v.iter().for_each(|&x| f(x as f64)))
     }
@@ -280,7 +282,10 @@ impl Volume {
         let n = self.samples.len();
         let mut data = Vec::new();
         data.try_reserve_exact(n).map_err(|_| {
-            FileError::new(&self.path, format!("cannot allocate densities for {n} voxels"))
+            FileError::new(
+                &self.path,
+                format!("cannot allocate densities for {n} voxels"),
+            )
         })?;
         let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
         self.samples

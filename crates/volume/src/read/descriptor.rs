@@ -1,0 +1,180 @@
+//! The seed's volume descriptor (`*.volume`, seed §4.2.3): `name=value`
+//! lines, `#` comments, then the data files whose bytes concatenate.
+
+use super::common::{check_len, fill_exact, line_text, lines, open_file, relative_to, Codec, Sink};
+use super::ReadOptions;
+use crate::{FileError, Result, Volume, VoxelType};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// A descriptor is a few lines; anything larger is not one.
+const MAX_DESCRIPTOR: usize = 1 << 20;
+
+/// One `name=value` and the line it is on.
+struct Field {
+    value: String,
+    line: usize,
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let text = super::common::read_head(path, MAX_DESCRIPTOR + 1)?;
+    if text.len() > MAX_DESCRIPTOR {
+        return Err(FileError::new(
+            path,
+            "is larger than 1 MiB: not a volume descriptor",
+        ));
+    }
+    const KEYS: [&str; 8] = [
+        "width",
+        "height",
+        "depth",
+        "sizex",
+        "sizey",
+        "sizez",
+        "voxeltype",
+        "endian",
+    ];
+    let mut fields: [Option<Field>; 8] = Default::default();
+    let mut files: Vec<(PathBuf, usize)> = Vec::new();
+    let mut last_line = 0;
+    for (no, raw, _) in lines(&text) {
+        last_line = no;
+        let line = line_text(path, no, raw)?.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let Some((key, value)) = line.split_once('=') else {
+            files.push((relative_to(path, line), no));
+            continue;
+        };
+        let key = key.trim().to_ascii_lowercase();
+        // A trailing `# comment` after a value is tolerated.
+        let value = value.split('#').next().unwrap_or("").trim();
+        let Some(slot) = KEYS.iter().position(|&k| k == key) else {
+            return Err(FileError::at_line(
+                path,
+                no,
+                format!("unknown key `{key}` (known: {})", KEYS.join(", ")),
+            ));
+        };
+        if let Some(first) = &fields[slot] {
+            return Err(FileError::at_line(
+                path,
+                no,
+                format!("`{key}` given twice (first on line {})", first.line),
+            ));
+        }
+        fields[slot] = Some(Field {
+            value: value.to_string(),
+            line: no,
+        });
+    }
+    let get = |k: usize| fields[k].as_ref();
+    let missing = |k: usize| {
+        FileError::at_line(
+            path,
+            last_line.max(1),
+            format!("the required key `{}` is missing", KEYS[k]),
+        )
+    };
+
+    let mut dims = [0usize; 3];
+    for (axis, d) in dims.iter_mut().enumerate() {
+        let f = get(axis).ok_or_else(|| missing(axis))?;
+        *d = super::common::parse_dim(path, f.line, KEYS[axis], &f.value)?;
+    }
+    let mut extent = [dims[0] as f64, dims[1] as f64, dims[2] as f64];
+    for (axis, e) in extent.iter_mut().enumerate() {
+        if let Some(f) = get(3 + axis) {
+            *e = super::common::parse_spacing(path, f.line, KEYS[3 + axis], &f.value)?;
+        }
+    }
+    let vt_field = get(6).ok_or_else(|| missing(6))?;
+    let (vt, mut big) = match vt_field.value.as_str() {
+        "unsigned-char" => (VoxelType::U8, false),
+        "unsigned-short" => (VoxelType::U16, false),
+        "float-msb" => (VoxelType::F32, true),
+        other => {
+            return Err(FileError::at_line(
+                path,
+                vt_field.line,
+                format!(
+                    "unknown voxeltype `{other}` (known: unsigned-char, unsigned-short, float-msb)"
+                ),
+            ))
+        }
+    };
+    if let Some(f) = get(7) {
+        let want_big = match f.value.to_ascii_lowercase().as_str() {
+            "big" => true,
+            "little" => false,
+            other => {
+                return Err(FileError::at_line(
+                    path,
+                    f.line,
+                    format!("endian: `{other}` is neither `big` nor `little`"),
+                ))
+            }
+        };
+        if vt == VoxelType::F32 && !want_big {
+            return Err(FileError::at_line(
+                path,
+                f.line,
+                "endian=little contradicts voxeltype float-msb (big-endian by name)",
+            ));
+        }
+        if vt == VoxelType::U16 {
+            big = want_big;
+        }
+    }
+    if files.is_empty() {
+        return Err(FileError::at_line(
+            path,
+            last_line.max(1),
+            "no data files listed (lines after the keys name them)",
+        ));
+    }
+
+    let mut sink = Sink::new(dims, vt, big, path, opts)?;
+    let what = format!("{} (from {})", sink.what(), path.display());
+    // Check the lengths first: no allocation is touched for files that
+    // cannot fit, and the message gives exact figures.
+    let mut opened = Vec::with_capacity(files.len());
+    let mut total: u64 = 0;
+    for (file, line) in &files {
+        let (f, len) = open_file(file).map_err(|e| {
+            FileError::at_line(
+                path,
+                *line,
+                format!("data file {}: {}", file.display(), e.message),
+            )
+        })?;
+        total = total.saturating_add(len);
+        opened.push(f);
+    }
+    let last = &files[files.len() - 1].0;
+    check_len(last, total, sink.need(), &what).map_err(|mut e| {
+        if files.len() > 1 {
+            e.message
+                .push_str(&format!(" in its {} data files together", files.len()));
+        }
+        e
+    })?;
+    for (f, (file, _)) in opened.into_iter().zip(&files) {
+        let len = f.metadata().map_err(|e| FileError::io(file, &e))?.len();
+        fill_exact(&mut f.take(len), &mut sink, len as usize, file, Codec::Raw)?;
+    }
+    let samples = sink.finish(last)?;
+    let spacing = [
+        extent[0] / dims[0] as f64,
+        extent[1] / dims[1] as f64,
+        extent[2] / dims[2] as f64,
+    ];
+    Ok(Volume {
+        dims,
+        spacing,
+        extent,
+        samples,
+        path: path.to_path_buf(),
+    })
+}

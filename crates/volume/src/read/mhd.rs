@@ -1,0 +1,241 @@
+//! MetaImage (ITK's MetaIO): `.mhd` with an `ElementDataFile` beside it,
+//! or `.mha` with `ElementDataFile = LOCAL` and the data after the header;
+//! raw or zlib-compressed (`CompressedData = True`).
+
+use super::common::{
+    check_inflatable, check_len, fill_from, inflate_into, line_text, lines, need_bytes, open_file,
+    parse_dim, parse_spacing, read_head, relative_to, short, three, volume, Codec, Sink, CHUNK,
+};
+use super::ReadOptions;
+use crate::{FileError, Result, Volume, VoxelType};
+use std::collections::HashMap;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::Path;
+
+/// A header longer than this is not one.
+const MAX_HEADER: usize = 1 << 20;
+
+fn voxel_type(name: &str) -> Option<VoxelType> {
+    Some(match name {
+        "MET_UCHAR" => VoxelType::U8,
+        "MET_CHAR" => VoxelType::I8,
+        "MET_USHORT" => VoxelType::U16,
+        "MET_SHORT" => VoxelType::I16,
+        "MET_UINT" => VoxelType::U32,
+        "MET_INT" => VoxelType::I32,
+        "MET_FLOAT" => VoxelType::F32,
+        "MET_DOUBLE" => VoxelType::F64,
+        _ => return None,
+    })
+}
+
+fn boolean(path: &Path, no: usize, key: &str, v: &str) -> Result<bool> {
+    match v.to_ascii_lowercase().as_str() {
+        "true" | "1" | "yes" => Ok(true),
+        "false" | "0" | "no" => Ok(false),
+        _ => Err(FileError::at_line(
+            path,
+            no,
+            format!("{key}: `{v}` is neither True nor False"),
+        )),
+    }
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let head = read_head(path, MAX_HEADER)?;
+    // Keys by lower-case name: (key as written, value, line).
+    let mut fields: HashMap<String, (String, String, usize)> = HashMap::new();
+    let mut data_offset = None;
+    let mut last_line = 1;
+    for (no, raw, after) in lines(&head) {
+        last_line = no;
+        let line = line_text(path, no, raw)?.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let Some((key, value)) = line.split_once('=') else {
+            return Err(FileError::at_line(
+                path,
+                no,
+                "not a MetaImage header line (expected `Key = Value`)",
+            ));
+        };
+        let (key, value) = (key.trim(), value.trim());
+        let lower = key.to_ascii_lowercase();
+        if let Some((_, _, first)) = fields.get(&lower) {
+            return Err(FileError::at_line(
+                path,
+                no,
+                format!("`{key}` given twice (first on line {first})"),
+            ));
+        }
+        let last = lower == "elementdatafile";
+        fields.insert(lower, (key.to_string(), value.to_string(), no));
+        if last {
+            // ElementDataFile ends the header; LOCAL data start right after.
+            data_offset = Some(after);
+            break;
+        }
+    }
+    let Some(data_offset) = data_offset else {
+        return Err(FileError::at_line(
+            path,
+            last_line,
+            "no `ElementDataFile` line ends the header",
+        ));
+    };
+    let field = |k: &str| fields.get(k).map(|(n, v, l)| (n.as_str(), v.as_str(), *l));
+    let required = |k: &str, name: &str| {
+        field(k).ok_or_else(|| {
+            FileError::at_line(
+                path,
+                last_line,
+                format!("the required key `{name}` is missing"),
+            )
+        })
+    };
+
+    if let Some((_, v, l)) = field("objecttype") {
+        if v != "Image" {
+            return Err(FileError::at_line(
+                path,
+                l,
+                format!("ObjectType `{v}` is not an Image"),
+            ));
+        }
+    }
+    let (_, nd, nd_line) = required("ndims", "NDims")?;
+    if nd != "3" {
+        return Err(FileError::at_line(
+            path,
+            nd_line,
+            format!("NDims `{nd}`: only 3-D volumes are read"),
+        ));
+    }
+    let (k, v, l) = required("dimsize", "DimSize")?;
+    let d = three(path, l, k, v)?;
+    let dims = [
+        parse_dim(path, l, k, d[0])?,
+        parse_dim(path, l, k, d[1])?,
+        parse_dim(path, l, k, d[2])?,
+    ];
+    let mut spacing = [1.0; 3];
+    if let Some((k, v, l)) = field("elementspacing").or_else(|| field("elementsize")) {
+        let s = three(path, l, k, v)?;
+        for axis in 0..3 {
+            spacing[axis] = parse_spacing(path, l, k, s[axis])?;
+        }
+    }
+    let (_, tname, tline) = required("elementtype", "ElementType")?;
+    let vt = voxel_type(tname).ok_or_else(|| {
+        FileError::at_line(
+            path,
+            tline,
+            format!(
+                "ElementType `{tname}` is not read (MET_UCHAR, MET_CHAR, MET_USHORT, MET_SHORT, \
+                 MET_UINT, MET_INT, MET_FLOAT, MET_DOUBLE)"
+            ),
+        )
+    })?;
+    if let Some((k, v, l)) = field("elementnumberofchannels") {
+        if v != "1" {
+            return Err(FileError::at_line(
+                path,
+                l,
+                format!("{k} `{v}`: only one channel is read"),
+            ));
+        }
+    }
+    if let Some((k, v, l)) = field("binarydata") {
+        if !boolean(path, l, k, v)? {
+            return Err(FileError::at_line(
+                path,
+                l,
+                "ASCII data (BinaryData = False) is not read",
+            ));
+        }
+    }
+    let mut big = false;
+    if let Some((k, v, l)) =
+        field("binarydatabyteordermsb").or_else(|| field("elementbyteordermsb"))
+    {
+        big = boolean(path, l, k, v)?;
+    }
+    let compressed = match field("compresseddata") {
+        Some((k, v, l)) => boolean(path, l, k, v)?,
+        None => false,
+    };
+    let count = |k: &str| -> Result<Option<i64>> {
+        match field(k) {
+            None => Ok(None),
+            Some((name, v, l)) => match v.parse::<i64>() {
+                Ok(n) if n >= -1 => Ok(Some(n)),
+                _ => Err(FileError::at_line(
+                    path,
+                    l,
+                    format!("{name}: `{v}` is not a valid count"),
+                )),
+            },
+        }
+    };
+    let header_size = count("headersize")?.unwrap_or(0);
+    let compressed_size = count("compresseddatasize")?;
+
+    let (_, file_s, file_line) = required("elementdatafile", "ElementDataFile")?;
+    let (data_path, offset) = if file_s == "LOCAL" {
+        (path.to_path_buf(), data_offset as u64)
+    } else if file_s.starts_with("LIST") || file_s.contains('%') {
+        return Err(FileError::at_line(
+            path,
+            file_line,
+            "ElementDataFile: only LOCAL or a single file name is read",
+        ));
+    } else {
+        (relative_to(path, file_s), header_size.max(0) as u64)
+    };
+
+    let need = need_bytes(dims, vt, path)?;
+    let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
+    let (mut file, len) = open_file(&data_path)?;
+    if compressed {
+        let avail = len.saturating_sub(offset);
+        let take = compressed_size
+            .filter(|&n| n > 0)
+            .map_or(avail, |n| (n as u64).min(avail));
+        check_inflatable(&data_path, take, need, &what)?;
+        file.seek(SeekFrom::Start(offset))
+            .map_err(|e| FileError::io(&data_path, &e))?;
+        let mut input = Vec::new();
+        // `take` is bounded by the file's length.
+        input
+            .try_reserve_exact(take as usize)
+            .map_err(|_| FileError::new(&data_path, "cannot allocate the compressed data"))?;
+        file.take(take)
+            .read_to_end(&mut input)
+            .map_err(|e| FileError::io(&data_path, &e))?;
+        let mut sink = Sink::new(dims, vt, big, path, opts)?;
+        if input.starts_with(&[0x1f, 0x8b]) {
+            let mut gz = flate2::bufread::MultiGzDecoder::new(&input[..]);
+            fill_from(&mut gz, &mut sink, &data_path, Codec::Gzip)?;
+        } else {
+            inflate_into(&input, &mut sink, &data_path, "zlib")?;
+        }
+        return Ok(volume(dims, spacing, sink.finish(&data_path)?, path));
+    }
+    let start = if header_size == -1 && file_s != "LOCAL" {
+        // The data are the last bytes of the file.
+        if len < need as u64 {
+            return Err(short(&data_path, need, len as usize, &what));
+        }
+        len - need as u64
+    } else {
+        check_len(&data_path, len.saturating_sub(offset), need, &what)?;
+        offset
+    };
+    file.seek(SeekFrom::Start(start))
+        .map_err(|e| FileError::io(&data_path, &e))?;
+    let mut sink = Sink::new(dims, vt, big, path, opts)?;
+    let mut src = BufReader::with_capacity(CHUNK, file);
+    fill_from(&mut src, &mut sink, &data_path, Codec::Raw)?;
+    Ok(volume(dims, spacing, sink.finish(&data_path)?, path))
+}

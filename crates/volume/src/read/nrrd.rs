@@ -1,0 +1,337 @@
+//! NRRD (teem's "nearly raw raster data"): attached `.nrrd` (header, blank
+//! line, data) and detached `.nhdr` (`data file:` names the data), `raw`
+//! and `gzip` encodings, any scalar type up to 32 bits, float and double.
+
+use super::common::{
+    check_inflatable, check_len, fill_from, line_text, lines, need_bytes, open_file, parse_dim,
+    parse_spacing, read_head, relative_to, short, skip, skip_lines, volume, Codec, Sink, CHUNK,
+};
+use super::ReadOptions;
+use crate::{FileError, Result, Volume, VoxelType};
+use std::collections::HashMap;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::Path;
+
+/// A header longer than this is not one (teem's are a few hundred bytes).
+const MAX_HEADER: usize = 1 << 20;
+
+/// The voxel type an NRRD `type:` names, or `None` for one we don't read.
+pub(crate) fn voxel_type(name: &str) -> Option<VoxelType> {
+    let n = name.split_whitespace().collect::<Vec<_>>().join(" ");
+    Some(match n.as_str() {
+        "signed char" | "int8" | "int8_t" => VoxelType::I8,
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => VoxelType::U8,
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
+            VoxelType::I16
+        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
+            VoxelType::U16
+        }
+        "int" | "signed int" | "int32" | "int32_t" => VoxelType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => VoxelType::U32,
+        "float" => VoxelType::F32,
+        "double" => VoxelType::F64,
+        _ => return None,
+    })
+}
+
+/// Norms of the vectors in a `space directions:` value; `none` (a
+/// non-spatial axis) gives `None`.
+fn directions(path: &Path, no: usize, s: &str) -> Result<Vec<Option<f64>>> {
+    let bad = |why: &str| FileError::at_line(path, no, format!("space directions: {why}"));
+    let mut out = Vec::new();
+    let mut rest = s.trim();
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("none") {
+            out.push(None);
+            rest = r.trim_start();
+        } else if let Some(r) = rest.strip_prefix('(') {
+            let end = r.find(')').ok_or_else(|| bad("a `(` has no `)`"))?;
+            let mut sq = 0.0;
+            for c in r[..end].split(',') {
+                let v: f64 = c
+                    .trim()
+                    .parse()
+                    .map_err(|_| bad(&format!("`{}` is not a number", c.trim())))?;
+                sq += v * v;
+            }
+            out.push(Some(sq.sqrt()));
+            rest = r[end + 1..].trim_start();
+        } else {
+            return Err(bad("expected vectors such as (1,0,0) or `none`"));
+        }
+    }
+    Ok(out)
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let head = read_head(path, MAX_HEADER)?;
+    if !head.starts_with(b"NRRD000") {
+        return Err(FileError::at_line(
+            path,
+            1,
+            "not a NRRD file: the first line is not NRRD0001..NRRD0005",
+        ));
+    }
+    // Fields by name: (value, line).
+    let mut fields: HashMap<String, (String, usize)> = HashMap::new();
+    let mut data_offset = None;
+    let mut last_line = 1;
+    for (no, raw, after) in lines(&head) {
+        last_line = no;
+        if no == 1 {
+            continue;
+        }
+        if raw.is_empty() {
+            data_offset = Some(after);
+            break;
+        }
+        let line = line_text(path, no, raw)?;
+        if line.starts_with('#') || line.contains(":=") {
+            continue; // comments and key/value pairs carry nothing we need
+        }
+        let Some((key, value)) = line.split_once(':') else {
+            return Err(FileError::at_line(
+                path,
+                no,
+                "not a NRRD field (expected `name: value`)",
+            ));
+        };
+        let mut key = key.trim().to_string();
+        if key == "datafile" {
+            key = "data file".into();
+        }
+        if let Some((_, first)) = fields.get(&key) {
+            return Err(FileError::at_line(
+                path,
+                no,
+                format!("field `{key}` given twice (first on line {first})"),
+            ));
+        }
+        fields.insert(key, (value.trim().to_string(), no));
+    }
+    if data_offset.is_none() && head.len() == MAX_HEADER {
+        return Err(FileError::new(
+            path,
+            "no blank line ends the header within its first 1 MiB",
+        ));
+    }
+    let field = |k: &str| fields.get(k).map(|(v, l)| (v.as_str(), *l));
+    let required = |k: &str| {
+        field(k).ok_or_else(|| {
+            FileError::at_line(
+                path,
+                last_line,
+                format!("the required field `{k}:` is missing"),
+            )
+        })
+    };
+
+    let (tname, tline) = required("type")?;
+    let vt = voxel_type(tname).ok_or_else(|| {
+        FileError::at_line(
+            path,
+            tline,
+            format!(
+                "type `{tname}` is not read (int8, uint8, int16, uint16, int32, uint32, float, double)"
+            ),
+        )
+    })?;
+    let (dim_s, dim_line) = required("dimension")?;
+    let dimension: usize = dim_s.parse().map_err(|_| {
+        FileError::at_line(
+            path,
+            dim_line,
+            format!("dimension: `{dim_s}` is not a number"),
+        )
+    })?;
+    let (sizes_s, sizes_line) = required("sizes")?;
+    let sizes = sizes_s
+        .split_whitespace()
+        .map(|s| parse_dim(path, sizes_line, "sizes", s))
+        .collect::<Result<Vec<_>>>()?;
+    if sizes.len() != dimension {
+        return Err(FileError::at_line(
+            path,
+            sizes_line,
+            format!("sizes: {} values for dimension {dimension}", sizes.len()),
+        ));
+    }
+    // A leading axis of size 1 (one component per voxel) is dropped.
+    let first = match dimension {
+        3 => 0,
+        4 if sizes[0] == 1 => 1,
+        _ => {
+            return Err(FileError::at_line(
+                path,
+                dim_line,
+                format!("dimension {dimension}: only 3-D scalar volumes are read"),
+            ))
+        }
+    };
+    let dims = [sizes[first], sizes[first + 1], sizes[first + 2]];
+
+    let mut spacing = [1.0f64; 3];
+    if let Some((v, l)) = field("space directions") {
+        let dirs = directions(path, l, v)?;
+        if dirs.len() != dimension {
+            return Err(FileError::at_line(
+                path,
+                l,
+                format!(
+                    "space directions: {} entries for dimension {dimension}",
+                    dirs.len()
+                ),
+            ));
+        }
+        for (axis, s) in spacing.iter_mut().enumerate() {
+            match dirs[first + axis] {
+                Some(n) if n.is_finite() && n > 0.0 => *s = n,
+                _ => {
+                    return Err(FileError::at_line(
+                        path,
+                        l,
+                        format!("space directions: axis {axis} has no non-zero vector"),
+                    ))
+                }
+            }
+        }
+    } else if let Some((v, l)) = field("spacings") {
+        let parts: Vec<&str> = v.split_whitespace().collect();
+        if parts.len() != dimension {
+            return Err(FileError::at_line(
+                path,
+                l,
+                format!("spacings: {} values for dimension {dimension}", parts.len()),
+            ));
+        }
+        for (axis, s) in spacing.iter_mut().enumerate() {
+            *s = parse_spacing(path, l, "spacings", parts[first + axis])?;
+        }
+    }
+
+    let (enc, enc_line) = required("encoding")?;
+    let gzip = match enc {
+        "raw" => false,
+        "gzip" | "gz" => true,
+        other => {
+            return Err(FileError::at_line(
+                path,
+                enc_line,
+                format!("encoding `{other}` is not read (raw, gzip)"),
+            ))
+        }
+    };
+    let big = match field("endian") {
+        Some(("little", _)) => false,
+        Some(("big", _)) => true,
+        Some((other, l)) => {
+            return Err(FileError::at_line(
+                path,
+                l,
+                format!("endian: `{other}` is neither `little` nor `big`"),
+            ))
+        }
+        None if vt.size() > 1 => {
+            return Err(FileError::at_line(
+                path,
+                last_line,
+                format!(
+                    "the field `endian:` is missing, and {} data needs it",
+                    vt.name()
+                ),
+            ))
+        }
+        None => false,
+    };
+    let int_field = |k: &str| -> Result<i64> {
+        match field(k) {
+            None => Ok(0),
+            Some((v, l)) => match v.parse::<i64>() {
+                Ok(n) if n >= -1 => Ok(n),
+                _ => Err(FileError::at_line(
+                    path,
+                    l,
+                    format!("{k}: `{v}` is not a valid count"),
+                )),
+            },
+        }
+    };
+    let byte_skip = int_field("byte skip")?;
+    let line_skip = int_field("line skip")?.max(0) as u64;
+    if byte_skip == -1 && gzip {
+        return Err(FileError::at_line(
+            path,
+            field("byte skip").map_or(last_line, |f| f.1),
+            "byte skip: -1 is only allowed with raw encoding",
+        ));
+    }
+
+    // Where the data is: a detached file, or after the header's blank line.
+    let (data_path, offset) = match field("data file") {
+        Some((v, l)) => {
+            let parts: Vec<&str> = v.split_whitespace().collect();
+            if parts.first() == Some(&"LIST") || (v.contains('%') && parts.len() >= 4) {
+                return Err(FileError::at_line(
+                    path,
+                    l,
+                    "data file: only a single file name is read (no LIST or format form)",
+                ));
+            }
+            (relative_to(path, v), 0u64)
+        }
+        None => match data_offset {
+            Some(o) => (path.to_path_buf(), o as u64),
+            None => {
+                return Err(FileError::at_line(
+                    path,
+                    last_line,
+                    "no data: neither a `data file:` field nor a blank line followed by data",
+                ))
+            }
+        },
+    };
+
+    let need = need_bytes(dims, vt, path)?;
+    let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
+    let (mut file, len) = open_file(&data_path)?;
+    let avail = len.saturating_sub(offset);
+    let start = if gzip {
+        check_inflatable(&data_path, avail, need, &what)?;
+        offset
+    } else if byte_skip == -1 {
+        // The data are the last bytes of the file.
+        if avail < need as u64 {
+            return Err(short(&data_path, need, avail as usize, &what));
+        }
+        len - need as u64
+    } else {
+        if line_skip == 0 {
+            check_len(
+                &data_path,
+                avail.saturating_sub(byte_skip as u64),
+                need,
+                &what,
+            )?;
+        }
+        offset
+    };
+    file.seek(SeekFrom::Start(start))
+        .map_err(|e| FileError::io(&data_path, &e))?;
+    let mut sink = Sink::new(dims, vt, big, path, opts)?;
+    let reader = BufReader::with_capacity(CHUNK, file);
+    let (mut src, codec): (Box<dyn Read>, Codec) = if gzip {
+        (
+            Box::new(flate2::bufread::MultiGzDecoder::new(reader)),
+            Codec::Gzip,
+        )
+    } else {
+        (Box::new(reader), Codec::Raw)
+    };
+    skip_lines(&mut src, line_skip, &data_path, codec)?;
+    if byte_skip > 0 {
+        skip(&mut src, byte_skip as u64, &data_path, codec)?;
+    }
+    fill_from(&mut src, &mut sink, &data_path, codec)?;
+    Ok(volume(dims, spacing, sink.finish(&data_path)?, path))
+}
