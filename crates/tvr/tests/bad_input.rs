@@ -1,0 +1,722 @@
+//! Bad input, end to end: the real `tvr` binary on broken configs, volumes,
+//! curves and flags. DESIGN.md's quality bar, checked for every case: a
+//! non-zero exit (not a signal, no panic), exactly one error message on
+//! stderr naming the offending file (and `:LINE:` for a line of a text
+//! file; the flag, for a command-line error), a prompt finish (the child is
+//! killed and the test fails after 20 s), and no output file or stray
+//! temporary file left in the case's folder.
+//!
+//! Every case builds its input in a fresh folder under the system temp
+//! folder, from small copies of `shared/data/seed_format/nucleon`.
+
+use std::collections::BTreeMap;
+use std::ffi::OsString;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+/// How long one run of `tvr` may take before the test kills it and fails.
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+fn data(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel)
+}
+
+/// A fresh, empty folder for one case.
+fn case_dir(name: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "tvr-bad-input-{}-{}-{name}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A case folder holding a writable copy of the nucleon seed files; returns
+/// the folder and its `nucleon.cfg` (which names the others relatively).
+fn nucleon(name: &str) -> (PathBuf, PathBuf) {
+    let dir = case_dir(name);
+    let src = data("seed_format/nucleon");
+    for e in std::fs::read_dir(&src).unwrap() {
+        let e = e.unwrap();
+        let to = dir.join(e.file_name());
+        std::fs::copy(e.path(), &to).unwrap();
+        let mut perm = std::fs::metadata(&to).unwrap().permissions();
+        #[allow(clippy::permissions_set_readonly_false)]
+        perm.set_readonly(false);
+        std::fs::set_permissions(&to, perm).unwrap();
+    }
+    let cfg = dir.join("nucleon.cfg");
+    (dir, cfg)
+}
+
+fn write(path: &Path, bytes: impl AsRef<[u8]>) {
+    std::fs::write(path, bytes).unwrap();
+}
+
+fn edit(path: &Path, f: impl FnOnce(String) -> String) {
+    let text = std::fs::read_to_string(path).unwrap();
+    write(path, f(text));
+}
+
+/// Replaces line `n` (1-based) of a text file.
+fn set_line(path: &Path, n: usize, line: &str) {
+    edit(path, |t| {
+        let mut lines: Vec<&str> = t.lines().collect();
+        lines[n - 1] = line;
+        lines.join("\n") + "\n"
+    });
+}
+
+/// Every entry under `dir` (not following links), with its size.
+fn listing(dir: &Path) -> BTreeMap<PathBuf, u64> {
+    fn walk(dir: &Path, out: &mut BTreeMap<PathBuf, u64>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            let m = std::fs::symlink_metadata(&p).unwrap();
+            out.insert(p.clone(), if m.is_file() { m.len() } else { 0 });
+            if m.is_dir() {
+                walk(&p, out);
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, &mut out);
+    out
+}
+
+/// The outcome of one run.
+struct Run {
+    code: Option<i32>,
+    signal: Option<i32>,
+    stdout: String,
+    stderr: String,
+    what: String,
+}
+
+/// Runs `tvr args` in `cwd`, killing it (and failing) after [`TIMEOUT`].
+fn tvr(cwd: &Path, args: &[OsString]) -> Run {
+    let what = format!(
+        "tvr {}",
+        args.iter()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tvr"))
+        .args(args)
+        .current_dir(cwd)
+        .env_remove("RUST_BACKTRACE")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut b = Vec::new();
+            let _ = r.read_to_end(&mut b);
+            String::from_utf8_lossy(&b).into_owned()
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().unwrap()));
+    let err = drain(Box::new(child.stderr.take().unwrap()));
+    let start = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if start.elapsed() > TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: still running after {TIMEOUT:?} (a hang); killed it");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    #[cfg(unix)]
+    let signal = std::os::unix::process::ExitStatusExt::signal(&status);
+    #[cfg(not(unix))]
+    let signal = None;
+    Run {
+        code: status.code(),
+        signal,
+        stdout: out.join().unwrap(),
+        stderr: err.join().unwrap(),
+        what,
+    }
+}
+
+fn args<S: Into<OsString> + Clone>(a: &[S]) -> Vec<OsString> {
+    a.iter().cloned().map(Into::into).collect()
+}
+
+/// Runs `tvr args` in `dir` and checks DESIGN's bar for bad input: a
+/// non-zero exit that is no crash, one error line on stderr holding every
+/// string of `names`, nothing on stdout, and `dir` (which holds the input
+/// and the `-o` target) exactly as it was before. Removes `dir` when all
+/// holds.
+fn fails(dir: &Path, a: &[OsString], names: &[String]) {
+    let before = listing(dir);
+    let r = tvr(dir, a);
+    let w = &r.what;
+    let log = format!("{w}\n--- stderr:\n{}--- stdout:\n{}", r.stderr, r.stdout);
+    assert_eq!(r.signal, None, "killed by a signal: {log}");
+    let code = r.code.unwrap_or_else(|| panic!("no exit code: {log}"));
+    assert_ne!(code, 0, "bad input accepted: {log}");
+    assert_ne!(code, 101, "exit code 101 is a Rust panic: {log}");
+    for bad in ["panicked", "RUST_BACKTRACE", "stack backtrace"] {
+        assert!(!r.stderr.contains(bad), "a panic: {log}");
+    }
+    let lines: Vec<&str> = r
+        .stderr
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with("For more information"))
+        .collect();
+    assert_eq!(lines.len(), 1, "want exactly one error line: {log}");
+    let line = lines[0];
+    assert!(line.contains("error"), "not an error message: {log}");
+    for n in names {
+        assert!(
+            line.contains(n.as_str()),
+            "message does not name `{n}`: {log}"
+        );
+    }
+    assert!(r.stdout.trim().is_empty(), "output on stdout: {log}");
+    let after = listing(dir);
+    assert_eq!(
+        before, after,
+        "the folder changed (an output or temporary file was left): {log}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// `tvr render SCENE -o DIR/out.png --width 32 --height 32 EXTRA…` must fail.
+fn render_fails(dir: &Path, scene: &Path, extra: &[&str], names: &[String]) {
+    let out = dir.join("out.png");
+    let mut a = args(&["render"]);
+    a.push(scene.into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    a.extend(args(&["--width", "32", "--height", "32"]));
+    a.extend(args(extra));
+    fails(dir, &a, names);
+    assert!(!out.exists(), "{} was created", out.display());
+}
+
+/// The path as the message prints it.
+fn p(path: &Path) -> String {
+    path.display().to_string()
+}
+
+/// `PATH:LINE:`, as a message about one line prints it.
+fn at(path: &Path, line: usize) -> String {
+    format!("{}:{line}:", path.display())
+}
+
+// ---------------------------------------------------------------------------
+// Positive controls: the same harness passes good input.
+
+#[test]
+fn control_valid_nucleon_renders() {
+    let (dir, cfg) = nucleon("control");
+    let out = dir.join("out.png");
+    let mut before = listing(&dir);
+    // Run from elsewhere: the config's paths are relative to the config.
+    let mut a = args(&["render"]);
+    a.push(cfg.into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    a.extend(args(&["--width", "32", "--height", "32"]));
+    let r = tvr(&std::env::temp_dir(), &a);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.what, r.stderr);
+    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+    let png = std::fs::read(&out).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // Exactly the PNG is new: no temporary file is left beside it.
+    before.insert(out, png.len() as u64);
+    assert_eq!(listing(&dir), before);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn control_help_exits_zero() {
+    let here = std::env::temp_dir();
+    for a in [
+        &["--help"][..],
+        &["render", "--help"],
+        &["info", "--help"],
+        &["bench", "--help"],
+        &["demo", "--help"],
+    ] {
+        let r = tvr(&here, &args(a));
+        assert_eq!(r.code, Some(0), "{}: {}", r.what, r.stderr);
+        assert!(r.stdout.contains("Usage"), "{}: {}", r.what, r.stdout);
+        assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The seed config's shape.
+
+#[test]
+fn config_with_8_lines() {
+    let (dir, cfg) = nucleon("cfg8");
+    edit(&cfg, |t| {
+        t.lines().take(8).collect::<Vec<_>>().join("\n") + "\n"
+    });
+    render_fails(&dir, &cfg, &[], &[p(&cfg)]);
+}
+
+#[test]
+fn config_with_10_lines() {
+    let (dir, cfg) = nucleon("cfg10");
+    edit(&cfg, |t| t + "objdiv\n");
+    render_fails(&dir, &cfg, &[], &[p(&cfg)]);
+}
+
+#[test]
+fn config_empty() {
+    let (dir, cfg) = nucleon("cfg-empty");
+    write(&cfg, "");
+    render_fails(&dir, &cfg, &[], &[p(&cfg)]);
+}
+
+#[test]
+fn config_binary() {
+    let (dir, cfg) = nucleon("cfg-binary");
+    // Deterministic "random" bytes with NULs among them.
+    let mut x: u32 = 0x9e37_79b9;
+    let bytes: Vec<u8> = (0..512)
+        .map(|i| {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            if i % 7 == 0 {
+                0
+            } else {
+                (x >> 24) as u8
+            }
+        })
+        .collect();
+    write(&cfg, bytes);
+    render_fails(&dir, &cfg, &[], &[p(&cfg)]);
+}
+
+// ---------------------------------------------------------------------------
+// Missing, unreadable and misplaced files.
+
+#[test]
+fn missing_volume() {
+    let (dir, cfg) = nucleon("missing-volume");
+    set_line(&cfg, 1, "nothere.volume");
+    render_fails(&dir, &cfg, &[], &[p(&dir.join("nothere.volume"))]);
+}
+
+#[test]
+fn missing_curve() {
+    let (dir, cfg) = nucleon("missing-curve");
+    set_line(&cfg, 3, "NoGreen.curve");
+    render_fails(&dir, &cfg, &[], &[p(&dir.join("NoGreen.curve"))]);
+}
+
+#[test]
+fn missing_data_file() {
+    let (dir, cfg) = nucleon("missing-data");
+    let vol = dir.join("nucleon.volume");
+    std::fs::remove_file(dir.join("nucleon.raw.0")).unwrap();
+    // The descriptor's line 17 names the data file.
+    render_fails(&dir, &cfg, &[], &[at(&vol, 17), "nucleon.raw.0".into()]);
+}
+
+#[cfg(unix)]
+#[test]
+fn unreadable_file_proc_self_mem() {
+    // Reading /proc/self/mem at offset 0 fails with EIO, even for root.
+    let (dir, cfg) = nucleon("unreadable-mem");
+    let x = dir.join("x.nrrd");
+    std::os::unix::fs::symlink("/proc/self/mem", &x).unwrap();
+    set_line(&cfg, 1, "x.nrrd");
+    let before = listing(&dir);
+    // As the scene itself, …
+    let out = dir.join("out.png");
+    let mut a = args(&["render"]);
+    a.push(x.clone().into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    let r = tvr(&dir, &a);
+    assert!(r.code.is_some_and(|c| c != 0 && c != 101), "{}", r.stderr);
+    assert!(r.stderr.contains(&p(&x)), "{}", r.stderr);
+    assert_eq!(listing(&dir), before, "{}", r.stderr);
+    // … with `info`, …
+    let mut a = args(&["info"]);
+    a.push(x.clone().into());
+    let r = tvr(&dir, &a);
+    assert!(r.code.is_some_and(|c| c != 0 && c != 101), "{}", r.stderr);
+    assert!(r.stderr.contains(&p(&x)), "{}", r.stderr);
+    // … and named by the config (full checks).
+    render_fails(&dir, &cfg, &[], &[p(&x)]);
+}
+
+#[cfg(unix)]
+#[test]
+fn unreadable_file_mode_000() {
+    use std::os::unix::fs::PermissionsExt;
+    let (dir, cfg) = nucleon("unreadable-000");
+    let curve = dir.join("NucleonBlue.curve");
+    std::fs::set_permissions(&curve, std::fs::Permissions::from_mode(0o000)).unwrap();
+    if std::fs::read(&curve).is_ok() {
+        // Root reads it anyway; the /proc/self/mem case covers root.
+        eprintln!("running as root: mode 000 does not stop reads; skipped");
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    }
+    render_fails(&dir, &cfg, &[], &[p(&curve)]);
+}
+
+#[test]
+fn volume_path_is_a_directory() {
+    let (dir, cfg) = nucleon("volume-dir");
+    let vol = dir.join("vol.volume");
+    std::fs::create_dir(&vol).unwrap();
+    set_line(&cfg, 1, "vol.volume");
+    render_fails(&dir, &cfg, &[], &[p(&vol)]);
+    // The same folder as the scene itself, and given to `info`.
+    let (dir, _) = nucleon("volume-dir-direct");
+    let vol = dir.join("vol.nrrd");
+    std::fs::create_dir(&vol).unwrap();
+    render_fails(&dir, &vol, &[], &[p(&vol)]);
+    let dir = case_dir("info-dir");
+    let vol = dir.join("vol.nrrd");
+    std::fs::create_dir(&vol).unwrap();
+    let mut a = args(&["info"]);
+    a.push(vol.clone().into());
+    fails(&dir, &a, &[p(&vol)]);
+}
+
+#[test]
+fn scene_path_is_a_directory() {
+    let (dir, _) = nucleon("scene-dir");
+    let scene = dir.join("scene");
+    std::fs::create_dir(&scene).unwrap();
+    render_fails(&dir, &scene, &[], &[p(&scene)]);
+    let (dir, _) = nucleon("scene-dir-toml");
+    let scene = dir.join("scene.toml");
+    std::fs::create_dir(&scene).unwrap();
+    render_fails(&dir, &scene, &[], &[p(&scene)]);
+}
+
+#[test]
+fn output_is_a_directory() {
+    let (dir, cfg) = nucleon("output-dir");
+    let out = dir.join("picture.png");
+    std::fs::create_dir(&out).unwrap();
+    let mut a = args(&["render"]);
+    a.push(cfg.into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    a.extend(args(&["--width", "32", "--height", "32"]));
+    fails(&dir, &a, &[p(&out)]);
+}
+
+// ---------------------------------------------------------------------------
+// The volume descriptor.
+
+#[test]
+fn descriptor_unknown_voxel_type() {
+    let (dir, cfg) = nucleon("voxeltype");
+    let vol = dir.join("nucleon.volume");
+    edit(&vol, |t| {
+        t.replace("voxeltype=float-msb", "voxeltype=float-lsb")
+    });
+    render_fails(&dir, &cfg, &[], &[at(&vol, 14)]);
+}
+
+#[test]
+fn descriptor_width_not_a_number() {
+    let (dir, cfg) = nucleon("width-abc");
+    let vol = dir.join("nucleon.volume");
+    edit(&vol, |t| t.replace("width=41", "width=abc"));
+    render_fails(&dir, &cfg, &[], &[at(&vol, 4)]);
+}
+
+#[test]
+fn descriptor_without_depth() {
+    let (dir, cfg) = nucleon("no-depth");
+    let vol = dir.join("nucleon.volume");
+    edit(&vol, |t| t.replace("depth=41\n", ""));
+    render_fails(&dir, &cfg, &[], &[p(&vol), "depth".into()]);
+}
+
+#[test]
+fn data_shorter_than_dims() {
+    let (dir, cfg) = nucleon("short-data");
+    let raw = dir.join("nucleon.raw.0");
+    let bytes = std::fs::read(&raw).unwrap();
+    write(&raw, &bytes[..bytes.len() / 2]);
+    render_fails(&dir, &cfg, &[], &[p(&raw)]);
+}
+
+#[test]
+fn data_shorter_than_dims_nrrd() {
+    let dir = case_dir("short-nrrd");
+    let nrrd = dir.join("nucleon.nrrd");
+    let raw = dir.join("nucleon.raw");
+    std::fs::copy(data("nucleon/nucleon.nrrd"), &nrrd).unwrap();
+    let bytes = std::fs::read(data("nucleon/nucleon.raw")).unwrap();
+    write(&raw, &bytes[..bytes.len() - 1000]);
+    // The header says `datafile: ./nucleon.raw`; the message may keep the `./`.
+    render_fails(&dir, &nrrd, &[], &[p(&dir), "nucleon.raw: ".into()]);
+}
+
+#[test]
+fn dims_too_large_to_allocate() {
+    let (dir, cfg) = nucleon("huge-dims");
+    let vol = dir.join("nucleon.volume");
+    edit(&vol, |t| {
+        t.replace("width=41", "width=100000000")
+            .replace("height=41", "height=100000000")
+            .replace("depth=41", "depth=100000000")
+    });
+    render_fails(&dir, &cfg, &[], &[p(&vol)]);
+    let (dir, cfg) = nucleon("huge-width");
+    let vol = dir.join("nucleon.volume");
+    edit(&vol, |t| t.replace("width=41", "width=100000000"));
+    render_fails(&dir, &cfg, &[], &[p(&vol)]);
+}
+
+// ---------------------------------------------------------------------------
+// Curve files.
+
+#[test]
+fn curve_not_a_number() {
+    let (dir, cfg) = nucleon("curve-nan");
+    let c = dir.join("NucleonAlpha.curve");
+    write(&c, "# alpha\n0.0 0.0\n0.5 abc\n1.0 0.8\n");
+    render_fails(&dir, &cfg, &[], &[at(&c, 3)]);
+}
+
+#[test]
+fn curve_x_not_increasing() {
+    let (dir, cfg) = nucleon("curve-order");
+    let c = dir.join("NucleonRed.curve");
+    write(&c, "# red\n0.0 0.3\n0.6 0.5\n0.4 0.7\n1.0 1.0\n");
+    render_fails(&dir, &cfg, &[], &[at(&c, 4)]);
+}
+
+#[test]
+fn curve_empty() {
+    let (dir, cfg) = nucleon("curve-empty");
+    let c = dir.join("NucleonGreen.curve");
+    write(&c, "# green: only comments\n\n# nothing else\n");
+    render_fails(&dir, &cfg, &[], &[p(&c)]);
+}
+
+// ---------------------------------------------------------------------------
+// Slice count and shadow-map resolution, in the config and as flags.
+
+#[test]
+fn config_slices_zero() {
+    let (dir, cfg) = nucleon("cfg-slices-0");
+    set_line(&cfg, 6, "0");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 6)]);
+}
+
+#[test]
+fn config_slices_not_a_number() {
+    let (dir, cfg) = nucleon("cfg-slices-abc");
+    set_line(&cfg, 6, "many");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 6)]);
+}
+
+#[test]
+fn config_shadow_res_zero() {
+    let (dir, cfg) = nucleon("cfg-shadow-0");
+    set_line(&cfg, 7, "0");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 7)]);
+}
+
+#[test]
+fn config_shadow_res_not_a_number() {
+    let (dir, cfg) = nucleon("cfg-shadow-abc");
+    set_line(&cfg, 7, "256x256");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 7)]);
+}
+
+#[test]
+fn flag_slices_zero() {
+    let (dir, cfg) = nucleon("flag-slices-0");
+    render_fails(&dir, &cfg, &["--slices", "0"], &["--slices".into()]);
+}
+
+#[test]
+fn flag_slices_not_a_number() {
+    let (dir, cfg) = nucleon("flag-slices-abc");
+    render_fails(&dir, &cfg, &["--slices", "abc"], &["--slices".into()]);
+}
+
+#[test]
+fn flag_shadow_res_zero() {
+    let (dir, cfg) = nucleon("flag-shadow-0");
+    render_fails(&dir, &cfg, &["--shadow-res", "0"], &["--shadow-res".into()]);
+}
+
+#[test]
+fn flag_shadow_res_not_a_number() {
+    let (dir, cfg) = nucleon("flag-shadow-abc");
+    render_fails(
+        &dir,
+        &cfg,
+        &["--shadow-res", "abc"],
+        &["--shadow-res".into()],
+    );
+}
+
+// ---------------------------------------------------------------------------
+// The config's words.
+
+#[test]
+fn config_unknown_flipped_word() {
+    let (dir, cfg) = nucleon("cfg-flipped");
+    set_line(&cfg, 8, "upside down");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 8)]);
+}
+
+#[test]
+fn config_unknown_decomposition() {
+    let (dir, cfg) = nucleon("cfg-decomp");
+    set_line(&cfg, 9, "slabdiv");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 9)]);
+}
+
+#[test]
+fn flag_unknown_decomposition() {
+    let (dir, cfg) = nucleon("flag-decomp");
+    render_fails(
+        &dir,
+        &cfg,
+        &["--decomposition", "foo"],
+        &["--decomposition".into()],
+    );
+}
+
+// ---------------------------------------------------------------------------
+// Truncated gzip streams.
+
+/// The first half of `src`'s bytes.
+fn half(src: &Path) -> Vec<u8> {
+    let b = std::fs::read(src).unwrap();
+    b[..b.len() / 2].to_vec()
+}
+
+#[test]
+fn gzip_truncated_nifti() {
+    let dir = case_dir("gz-nifti");
+    let nii = dir.join("fuel.nii.gz");
+    write(&nii, half(&data("fuel/fuel.nii.gz")));
+    render_fails(&dir, &nii, &[], &[p(&nii)]);
+    // Also as the config's volume.
+    let (dir, cfg) = nucleon("gz-nifti-cfg");
+    let nii = dir.join("fuel.nii.gz");
+    write(&nii, half(&data("fuel/fuel.nii.gz")));
+    set_line(&cfg, 1, "fuel.nii.gz");
+    render_fails(&dir, &cfg, &[], &[p(&nii)]);
+    // And to `info`.
+    let dir = case_dir("gz-nifti-info");
+    let nii = dir.join("fuel.nii.gz");
+    write(&nii, half(&data("fuel/fuel.nii.gz")));
+    let mut a = args(&["info"]);
+    a.push(nii.clone().into());
+    fails(&dir, &a, &[p(&nii)]);
+}
+
+#[test]
+fn gzip_truncated_nrrd_attached() {
+    // A gzip-encoded NRRD whose stream (half of a real gzip member) ends early.
+    let dir = case_dir("gz-nrrd");
+    let nrrd = dir.join("fuel.nrrd");
+    let mut bytes =
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 64 33 32\nencoding: gzip\n\n".to_vec();
+    bytes.extend(half(&data("fuel/fuel.nii.gz")));
+    write(&nrrd, bytes);
+    render_fails(&dir, &nrrd, &[], &[p(&nrrd)]);
+}
+
+#[test]
+fn gzip_truncated_nhdr_detached() {
+    let dir = case_dir("gz-nhdr");
+    let nhdr = dir.join("CThead.nhdr");
+    let gz = dir.join("CThead_256x256x113_int16_be.raw.gz");
+    std::fs::copy(data("cthead_unc/CThead.nhdr"), &nhdr).unwrap();
+    write(
+        &gz,
+        half(&data("cthead_unc/CThead_256x256x113_int16_be.raw.gz")),
+    );
+    render_fails(&dir, &nhdr, &[], &[p(&gz)]);
+}
+
+// ---------------------------------------------------------------------------
+// Commands and flags.
+
+#[test]
+fn info_missing_file() {
+    let dir = case_dir("info-missing");
+    let vol = dir.join("nothere.nrrd");
+    let mut a = args(&["info"]);
+    a.push(vol.clone().into());
+    fails(&dir, &a, &[p(&vol)]);
+}
+
+#[test]
+fn output_unsupported_extension() {
+    let (dir, cfg) = nucleon("out-jpg");
+    let out = dir.join("out.jpg");
+    let mut a = args(&["render"]);
+    a.push(cfg.into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    a.extend(args(&["--width", "32", "--height", "32"]));
+    fails(&dir, &a, &[p(&out)]);
+}
+
+#[test]
+fn fov_too_wide() {
+    let (dir, cfg) = nucleon("fov");
+    render_fails(&dir, &cfg, &["--fov", "120"], &["--fov".into()]);
+}
+
+#[test]
+fn light_camera_zero() {
+    let (dir, cfg) = nucleon("light-zero");
+    render_fails(
+        &dir,
+        &cfg,
+        &["--light-camera", "0,0,0"],
+        &["--light-camera".into()],
+    );
+}
+
+#[test]
+fn bench_on_bad_input() {
+    // `bench` writes nothing, but the same bar holds for its errors.
+    let (dir, cfg) = nucleon("bench-slices");
+    set_line(&cfg, 6, "0");
+    let mut a = args(&["bench"]);
+    a.push(cfg.clone().into());
+    a.extend(args(&["--frames", "1", "--width", "32", "--height", "32"]));
+    fails(&dir, &a, &[at(&cfg, 6)]);
+    let (dir, cfg) = nucleon("bench-missing");
+    set_line(&cfg, 1, "nothere.volume");
+    let mut a = args(&["bench"]);
+    a.push(cfg.clone().into());
+    a.extend(args(&["--frames", "1", "--width", "32", "--height", "32"]));
+    fails(&dir, &a, &[p(&dir.join("nothere.volume"))]);
+}
