@@ -1,7 +1,9 @@
 //! The seed's volume descriptor (`*.volume`, seed §4.2.3): `name=value`
 //! lines, `#` comments, then the data files whose bytes concatenate.
 
-use super::common::{check_len, fill_exact, line_text, lines, open_file, relative_to, Codec, Sink};
+use super::common::{
+    check_len, fill_exact, line_text, lines, need_bytes, open_file, relative_to, Codec, Sink,
+};
 use super::ReadOptions;
 use crate::{FileError, Result, Volume, VoxelType};
 use std::io::Read;
@@ -135,10 +137,17 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         ));
     }
 
-    let mut sink = Sink::new(dims, vt, big, path, opts)?;
-    let what = format!("{} (from {})", sink.what(), path.display());
-    // Check the lengths first: no allocation is touched for files that
-    // cannot fit, and the message gives exact figures.
+    let need = need_bytes(dims, vt, path)?;
+    let what = format!(
+        "{}x{}x{} {} (from {})",
+        dims[0],
+        dims[1],
+        dims[2],
+        vt.name(),
+        path.display()
+    );
+    // Check the lengths before reserving memory: nothing is allocated for
+    // files that cannot fit, and the message gives exact figures.
     let mut opened = Vec::with_capacity(files.len());
     let mut total: u64 = 0;
     for (file, line) in &files {
@@ -153,13 +162,14 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         opened.push(f);
     }
     let last = &files[files.len() - 1].0;
-    check_len(last, total, sink.need(), &what).map_err(|mut e| {
+    check_len(last, total, need, &what).map_err(|mut e| {
         if files.len() > 1 {
             e.message
                 .push_str(&format!(" in its {} data files together", files.len()));
         }
         e
     })?;
+    let mut sink = Sink::new(dims, vt, big, path, opts)?;
     for (f, (file, _)) in opened.into_iter().zip(&files) {
         let len = f.metadata().map_err(|e| FileError::io(file, &e))?.len();
         fill_exact(&mut f.take(len), &mut sink, len as usize, file, Codec::Raw)?;

@@ -3,7 +3,9 @@
 //! `binary`, `appended` raw or base64), each optionally compressed with
 //! `vtkZLibDataCompressor` blocks.
 
-use super::common::{check_inflatable, inflate_exact, read_all, short, volume, InflateError, Sink};
+use super::common::{
+    check_inflatable, inflate_exact, read_all, read_head, short, volume, InflateError, Sink,
+};
 use super::ReadOptions;
 use crate::{FileError, Result, Volume, VoxelType};
 use std::path::Path;
@@ -16,7 +18,8 @@ struct Tag<'a> {
     self_closing: bool,
     /// Offset just after the `>`.
     end: usize,
-    line: usize,
+    /// Offset of the `<`; its line is counted only for a message.
+    at: usize,
 }
 
 impl Tag<'_> {
@@ -62,8 +65,7 @@ fn parse_tag<'a>(
     pos: &mut usize,
     path: &Path,
 ) -> Result<Option<Tag<'a>>> {
-    let line = line_at(buf, lt);
-    let bad = |why: &str| FileError::at_line(path, line, why.to_string());
+    let bad = |why: &str| FileError::at_line(path, line_at(buf, lt), why.to_string());
     let rest = &buf[lt..];
     for (open, close) in [(&b"<?"[..], &b"?>"[..]), (b"<!--", b"-->"), (b"<!", b">")] {
         if rest.starts_with(open) {
@@ -104,7 +106,7 @@ fn parse_tag<'a>(
                     closing,
                     self_closing: false,
                     end: i + 1,
-                    line,
+                    at: lt,
                 }));
             }
             Some(b'/') if buf.get(i + 1) == Some(&b'>') => {
@@ -115,7 +117,7 @@ fn parse_tag<'a>(
                     closing,
                     self_closing: true,
                     end: i + 2,
-                    line,
+                    at: lt,
                 }));
             }
             Some(_) => {}
@@ -432,17 +434,17 @@ fn walk(buf: &[u8], path: &Path) -> Result<Found> {
             continue;
         };
         match (tag.name, tag.closing) {
-            ("VTKFile", false) => f.vtkfile = Some((owned(&tag), tag.line)),
-            ("ImageData", false) => f.image = Some((owned(&tag), tag.line)),
+            ("VTKFile", false) => f.vtkfile = Some((owned(&tag), tag.at)),
+            ("ImageData", false) => f.image = Some((owned(&tag), tag.at)),
             ("Piece", false) => f
                 .pieces
-                .push((tag.attr("Extent").map(str::to_string), tag.line)),
+                .push((tag.attr("Extent").map(str::to_string), tag.at)),
             ("PointData", false) => {
                 in_point = !tag.self_closing;
                 f.scalars = tag.attr("Scalars").map(str::to_string);
             }
             ("PointData", true) => in_point = false,
-            ("DataArray", false) if in_point => f.arrays.push((owned(&tag), tag.end, tag.line)),
+            ("DataArray", false) if in_point => f.arrays.push((owned(&tag), tag.end, tag.at)),
             ("AppendedData", false) => {
                 // The raw bytes begin after a `_`; nothing after is markup.
                 let mut i = tag.end;
@@ -452,11 +454,11 @@ fn walk(buf: &[u8], path: &Path) -> Result<Found> {
                 if buf.get(i) != Some(&b'_') {
                     return Err(FileError::at_line(
                         path,
-                        tag.line,
+                        line_at(buf, tag.at),
                         "AppendedData does not start with `_`",
                     ));
                 }
-                f.appended = Some((tag.attr("encoding").map(str::to_string), i + 1, tag.line));
+                f.appended = Some((tag.attr("encoding").map(str::to_string), i + 1, tag.at));
                 break;
             }
             _ => {}
@@ -485,6 +487,20 @@ fn numbers<T: std::str::FromStr>(
 }
 
 pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    // Look at the start before reading a large file that is not XML.
+    let head = read_head(path, 4096)?;
+    let lead = head
+        .iter()
+        .position(|b| !b.is_ascii_whitespace())
+        .unwrap_or(0);
+    let bom = head[lead..].starts_with(&[0xef, 0xbb, 0xbf]);
+    if head.get(lead + if bom { 3 } else { 0 }) != Some(&b'<') {
+        return Err(FileError::at_line(
+            path,
+            1,
+            "not a VTK XML file (no `<` tag)",
+        ));
+    }
     let buf = read_all(path)?;
     let start = buf
         .iter()
@@ -499,9 +515,10 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         ));
     }
     let f = walk(&buf, path)?;
-    let (vtk, vtk_line) = f
+    let (vtk, vtk_off) = f
         .vtkfile
         .ok_or_else(|| FileError::new(path, "not a VTK XML file (no <VTKFile> tag)"))?;
+    let vtk_line = line_at(&buf, vtk_off);
     let at = |line: usize, msg: String| FileError::at_line(path, line, msg);
     match get(&vtk, "type") {
         Some("ImageData") => {}
@@ -542,9 +559,10 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             ))
         }
     };
-    let (image, image_line) = f
+    let (image, image_off) = f
         .image
         .ok_or_else(|| FileError::new(path, "no <ImageData> element"))?;
+    let image_line = line_at(&buf, image_off);
     let whole = get(&image, "WholeExtent")
         .ok_or_else(|| at(image_line, "ImageData has no WholeExtent".into()))?;
     let ext: Vec<i64> = numbers(whole, 6, "WholeExtent", image_line, path)?;
@@ -572,7 +590,8 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     }
     match &f.pieces[..] {
         [] => return Err(FileError::new(path, "no <Piece> element")),
-        [(piece, line)] => {
+        [(piece, off)] => {
+            let line = &line_at(&buf, *off);
             if let Some(e) = piece {
                 let pe: Vec<i64> = numbers(e, 6, "Extent", *line, path)?;
                 if pe != ext {
@@ -583,9 +602,9 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
                 }
             }
         }
-        [_, (_, line), ..] => {
+        [_, (_, off), ..] => {
             return Err(at(
-                *line,
+                line_at(&buf, *off),
                 format!(
                     "{} pieces: only single-piece files are read",
                     f.pieces.len()
@@ -601,7 +620,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         .find(|(a, _, _)| f.scalars.is_some() && get(a, "Name") == f.scalars.as_deref())
         .or(f.arrays.first())
         .ok_or_else(|| FileError::new(path, "PointData holds no DataArray"))?;
-    let (attrs, content, line) = (&chosen.0, chosen.1, chosen.2);
+    let (attrs, content, line) = (&chosen.0, chosen.1, line_at(&buf, chosen.2));
     let tname = get(attrs, "type").unwrap_or("");
     let vt = voxel_type(tname).ok_or_else(|| {
         at(
@@ -637,7 +656,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             sink.finish(path)?
         }
         "appended" => {
-            let (enc, base, app_line) = f.appended.ok_or_else(|| {
+            let (enc, base, app_off) = f.appended.ok_or_else(|| {
                 at(
                     line,
                     "format=\"appended\" but the file has no <AppendedData>".into(),
@@ -659,7 +678,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
                 }
                 o => {
                     return Err(at(
-                        app_line,
+                        line_at(&buf, app_off),
                         format!(
                             "AppendedData encoding `{}` is not raw or base64",
                             o.unwrap_or("")
