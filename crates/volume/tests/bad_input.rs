@@ -405,6 +405,16 @@ fn nrrd_errors() {
         read_volume(&p).unwrap().samples,
         Samples::I16((0..60).collect())
     );
+    // A leading axis of size 1 is one component per voxel.
+    write(
+        &d,
+        "dim4.nhdr",
+        head(&format!(
+            "{}\nspacings: nan 0.5 1 2\ndata file: tail.raw\nbyte skip: -1",
+            ok.replace("dimension: 3", "dimension: 4")
+                .replace("5 4 3", "1 5 4 3")
+        )),
+    );
     let mut data = vec![9u8; 13];
     data.extend((0..60i16).flat_map(|v| v.to_le_bytes()));
     write(&d, "tail.raw", data);

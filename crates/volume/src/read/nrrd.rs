@@ -335,3 +335,63 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     fill_from(&mut src, &mut sink, &data_path, codec)?;
     Ok(volume(dims, spacing, sink.finish(&data_path)?, path))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_nrrd_type_name() {
+        let names: &[(&[&str], VoxelType)] = &[
+            (&["signed char", "int8", "int8_t"], VoxelType::I8),
+            (
+                &["uchar", "unsigned char", "uint8", "uint8_t"],
+                VoxelType::U8,
+            ),
+            (
+                &[
+                    "short",
+                    "short int",
+                    "signed short",
+                    "signed short int",
+                    "int16",
+                    "int16_t",
+                ],
+                VoxelType::I16,
+            ),
+            (
+                &[
+                    "ushort",
+                    "unsigned short",
+                    "unsigned short int",
+                    "uint16",
+                    "uint16_t",
+                ],
+                VoxelType::U16,
+            ),
+            (&["int", "signed int", "int32", "int32_t"], VoxelType::I32),
+            (
+                &["uint", "unsigned int", "uint32", "uint32_t"],
+                VoxelType::U32,
+            ),
+            (&["float"], VoxelType::F32),
+            (&["double"], VoxelType::F64),
+        ];
+        for (list, vt) in names {
+            for n in *list {
+                assert_eq!(voxel_type(n), Some(*vt), "{n}");
+            }
+        }
+        assert_eq!(voxel_type("unsigned   short"), Some(VoxelType::U16));
+        assert_eq!(voxel_type("longlong"), None);
+        assert_eq!(voxel_type("block"), None);
+    }
+
+    #[test]
+    fn space_directions_norms() {
+        let d = directions(Path::new("h"), 1, "none (3,4,0) (0,0,-2)  (0.6,0.8,0)").unwrap();
+        assert_eq!(d, vec![None, Some(5.0), Some(2.0), Some(1.0)]);
+        assert!(directions(Path::new("h"), 1, "(1,0,0) [0,1,0]").is_err());
+        assert!(directions(Path::new("h"), 1, "(1,0,0").is_err());
+    }
+}
