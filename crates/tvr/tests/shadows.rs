@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel)
 }
 
 /// Reads a `.npy` of `<f4`, H × W × 4, as written by `tvr render`.
@@ -95,9 +97,21 @@ fn check(rel: &str) {
         100.0 * db,
         100.0 * changed
     );
-    assert!(covered >= 0.01, "{rel}: the object covers only {:.2} % of the picture", 100.0 * covered);
-    assert!(db >= 0.05, "{rel}: mean brightness differs by only {:.1} %", 100.0 * db);
-    assert!(changed >= 0.10, "{rel}: only {:.1} % of covered pixels differ", 100.0 * changed);
+    assert!(
+        covered >= 0.01,
+        "{rel}: the object covers only {:.2} % of the picture",
+        100.0 * covered
+    );
+    assert!(
+        db >= 0.05,
+        "{rel}: mean brightness differs by only {:.1} %",
+        100.0 * db
+    );
+    assert!(
+        changed >= 0.10,
+        "{rel}: only {:.1} % of covered pixels differ",
+        100.0 * changed
+    );
 }
 
 #[test]
