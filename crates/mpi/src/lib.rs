@@ -77,3 +77,59 @@ pub fn render_frame(
     stats.pass3_ms = t2.elapsed().as_secs_f64() * 1e3;
     (image, stats)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tvr_composite::LocalComm;
+    use tvr_render_cpu::reference;
+    use tvr_slicing::Plan;
+    use tvr_transfer::Curve;
+
+    /// The one-rank frame is the single-node picture: the scalar reference.
+    #[test]
+    fn one_rank_frame_equals_the_reference() {
+        let n = 12usize;
+        let data: Vec<f32> = (0..n * n * n)
+            .map(|v| ((v * 7919) % 101) as f32 / 100.0)
+            .collect();
+        let vol = tvr_volume::Densities { dims: [n; 3], data };
+        let tf = TransferFunction {
+            curves: [
+                Curve::constant(1.0),
+                Curve::new(vec![(0.0, 0.2), (1.0, 0.9)]).unwrap(),
+                Curve::constant(0.5),
+                Curve::new(vec![(0.3, 0.0), (1.0, 0.4)]).unwrap(),
+            ],
+        };
+        let camera = tvr_scene::Camera {
+            azimuth: 40.0,
+            elevation: 15.0,
+            width: 24,
+            height: 20,
+            ..Default::default()
+        };
+        let l = tvr_scene::Light::default().world_dir(&camera);
+        let plan = Plan::new(&camera, l, [1.0, 0.8, 0.6], [n; 3], 40, 24);
+        let part = Part {
+            field: Field::whole(&vol),
+            region: Region::whole(),
+        };
+        let (img, stats) =
+            render_frame(&LocalComm, &plan, &tf, Shading::default(), part, &[0], &[0]);
+        let img = img.expect("rank 0 gets the frame");
+        let want = reference::render(&plan, &vol, &tf, Shading::default());
+        let max = img
+            .pixels
+            .iter()
+            .zip(&want)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] as f64 - b[c]).abs()))
+            .fold(0.0, f64::max);
+        assert!(max <= 1e-5, "max abs difference {max:e}");
+        assert!(
+            want.iter().any(|p| p[3] > 0.1),
+            "the scene must show something"
+        );
+        assert!(stats.samples > 0);
+    }
+}
