@@ -12,7 +12,7 @@ pub use camera::{Basis, Camera, MAX_ELEVATION};
 pub use glam::DVec3;
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
-use tvr_transfer::TransferFunction;
+use tvr_transfer::{Curve, TransferFunction};
 use tvr_volume::{Densities, Volume};
 
 /// Where the light comes from: the direction *toward* the light.
@@ -157,6 +157,9 @@ pub struct Scene {
     pub light: Light,
     /// Render settings.
     pub render: Render,
+    /// Lines of the scene file that name the volume and the four curves
+    /// (seed config: 1 and 2–5), so a missing file is traced to its line.
+    pub lines: Option<[usize; 5]>,
 }
 
 /// Command-line settings that override the scene file.
@@ -235,6 +238,21 @@ impl Scene {
             camera: Camera::default(),
             light: Light::default(),
             render: Render::default(),
+            lines: None,
+        }
+    }
+
+    /// Traces an error about file `named` (the `which`-th file the scene
+    /// names) to the scene line that names it, when it is about the file
+    /// as a whole (missing, a directory, unreadable).
+    fn traced(&self, e: FileError, named: &Path, which: usize) -> FileError {
+        match self.lines {
+            Some(lines) if e.path == named && e.line.is_none() => FileError::at_line(
+                &self.path,
+                lines[which],
+                format!("{}: {}", named.display(), e.message),
+            ),
+            _ => e,
         }
     }
 
@@ -354,7 +372,8 @@ impl Scene {
 
     /// Reads the stored volume, applying `flipped`.
     pub fn read_volume(&self) -> Result<Volume> {
-        let mut v = tvr_volume::read_volume(&self.volume)?;
+        let mut v =
+            tvr_volume::read_volume(&self.volume).map_err(|e| self.traced(e, &self.volume, 0))?;
         if self.flipped {
             v.flip_z();
         }
@@ -372,7 +391,15 @@ impl Scene {
     pub fn classify(&self, volume: &Volume) -> Result<Loaded> {
         let densities = volume.densities(self.range)?;
         let transfer = match &self.transfer {
-            TransferSource::Files([r, g, b, a]) => TransferFunction::read([r, g, b, a])?,
+            TransferSource::Files(files) => {
+                let mut curves = Vec::with_capacity(4);
+                for (i, f) in files.iter().enumerate() {
+                    curves.push(Curve::read(f).map_err(|e| self.traced(e, f, i + 1))?);
+                }
+                TransferFunction {
+                    curves: curves.try_into().expect("four curves"),
+                }
+            }
             TransferSource::Inline(tf) => tf.clone(),
             TransferSource::Auto => {
                 let mut hist = vec![0u64; 256];
@@ -509,6 +536,17 @@ threads = 1
             b"volume = \"v.nrrd\"\n[render]\nslices = \"many\"\n",
         );
         assert_eq!(Scene::load(&p).unwrap_err().line, Some(3));
+    }
+
+    #[test]
+    fn missing_files_are_traced_to_the_config_line() {
+        let p = tmp(
+            "trace.cfg",
+            CFG.replace("v.volume", "nothere.volume").as_bytes(),
+        );
+        let e = Scene::load(&p).unwrap().load_data().unwrap_err();
+        assert_eq!((e.path.clone(), e.line), (p.clone(), Some(1)), "{e}");
+        assert!(e.message.contains("nothere.volume: no such file"), "{e}");
     }
 
     #[test]

@@ -74,5 +74,6 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     scene.render.slices = Some(slices);
     scene.render.shadow_res = shadow_res;
     scene.render.decomposition = decomposition;
+    scene.lines = Some([1, 2, 3, 4, 5]);
     Ok(scene)
 }
