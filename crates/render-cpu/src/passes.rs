@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use tvr_composite::{Framelet, Rect};
 use tvr_scene::DVec3;
-use tvr_slicing::{box_slice_polygon, Plan};
+use tvr_slicing::{box_corners, box_slice_polygon, Plan};
 
 /// Counters of one pass.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -82,15 +82,7 @@ fn project(plan: &Plan, pts: &[DVec3]) -> Option<Vec<(f64, f64)>> {
 /// The screen rectangle the region covers (the framelet's rectangle).
 pub fn screen_rect(plan: &Plan, region: &Region) -> Rect {
     let (lo, hi) = region.world_box(plan.size);
-    let corners: Vec<DVec3> = (0..8)
-        .map(|n| {
-            DVec3::new(
-                if n & 1 == 0 { lo.x } else { hi.x },
-                if n & 2 == 0 { lo.y } else { hi.y },
-                if n & 4 == 0 { lo.z } else { hi.z },
-            )
-        })
-        .collect();
+    let corners = box_corners(lo, hi);
     let (w, h) = (plan.camera.width, plan.camera.height);
     let full = Rect { x: 0, y: 0, w, h };
     match project(plan, &corners) {
@@ -122,7 +114,24 @@ struct Ctx<'a> {
     samples: AtomicU64,
 }
 
-impl Ctx<'_> {
+impl<'a> Ctx<'a> {
+    fn new(
+        plan: &'a Plan,
+        field: Field<'a>,
+        tf: &tvr_transfer::TransferFunction,
+        region: &'a Region,
+        shading: Shading,
+    ) -> Ctx<'a> {
+        Ctx {
+            plan,
+            field,
+            cls: Classifier::new(tf),
+            region,
+            shading,
+            samples: AtomicU64::new(0),
+        }
+    }
+
     /// Texture coordinate of world point `p`, if the region owns it.
     #[inline]
     fn owned(&self, p: DVec3) -> Option<DVec3> {
@@ -188,14 +197,7 @@ pub fn light_pass(
     region: &Region,
     shading: Shading,
 ) -> (LightBuffer, PassStats) {
-    let ctx = Ctx {
-        plan,
-        field,
-        cls: Classifier::new(tf),
-        region,
-        shading,
-        samples: AtomicU64::new(0),
-    };
+    let ctx = Ctx::new(plan, field, tf, region, shading);
     let mut light = LightBuffer::ones(plan.light.res);
     for k in 0..plan.slices {
         let c = plan.plane(k);
@@ -228,14 +230,7 @@ pub fn render_pass(
     shading: Shading,
     mut light: LightBuffer,
 ) -> (Framelet, PassStats) {
-    let ctx = Ctx {
-        plan,
-        field,
-        cls: Classifier::new(tf),
-        region,
-        shading,
-        samples: AtomicU64::new(0),
-    };
+    let ctx = Ctx::new(plan, field, tf, region, shading);
     let rect = screen_rect(plan, region);
     let mut acc = vec![[0.0f64; 4]; rect.area()];
     let rays: Vec<PixelRay> = (0..rect.area())

@@ -1,7 +1,7 @@
 //! TOML scene files: every setting of a scene in one file (schema in the
 //! README). Relative paths are relative to the scene file.
 
-use crate::{Decomposition, LightDir, Scene, TransferSource};
+use crate::{Decomposition, LightDir, Overrides, Scene, TransferSource};
 use glam::DVec3;
 use serde::Deserialize;
 use std::path::Path;
@@ -125,40 +125,40 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
             scene.transfer = TransferSource::Inline(TransferFunction { curves });
         }
     }
-    let c = &mut scene.camera;
-    let ct = &file.camera;
-    c.width = ct.width.unwrap_or(c.width);
-    c.height = ct.height.unwrap_or(c.height);
-    c.azimuth = ct.azimuth.unwrap_or(c.azimuth);
-    c.elevation = ct.elevation.unwrap_or(c.elevation);
-    c.distance = ct.distance.unwrap_or(c.distance);
-    c.fov_y = ct.fov.unwrap_or(c.fov_y);
-    let l = &file.light;
-    match (l.camera, l.world) {
+    let (ct, l, r) = (&file.camera, &file.light, &file.render);
+    let light = match (l.camera, l.world) {
         (Some(_), Some(_)) => {
             return Err(err(
                 "world",
                 "light: give `camera` or `world`, not both".into(),
             ))
         }
-        (Some(v), None) => scene.light.dir = LightDir::Camera(DVec3::from(v)),
-        (None, Some(v)) => scene.light.dir = LightDir::World(DVec3::from(v)),
-        (None, None) => {}
-    }
-    scene.light.ambient = l.ambient.unwrap_or(scene.light.ambient);
-    scene.light.diffuse = l.diffuse.unwrap_or(scene.light.diffuse);
-    scene.light.scattering = l.scattering.unwrap_or(scene.light.scattering);
-    let r = &file.render;
-    if r.slices.is_some() {
-        scene.render.slices = r.slices;
-    }
-    scene.render.shadow_res = r.shadow_res.unwrap_or(scene.render.shadow_res);
-    if let Some(b) = r.background {
-        scene.render.background = b;
-    }
-    scene.render.threads = r.threads.filter(|&t| t > 0);
+        (Some(v), None) => Some(LightDir::Camera(DVec3::from(v))),
+        (None, Some(v)) => Some(LightDir::World(DVec3::from(v))),
+        (None, None) => None,
+    };
+    // The file's settings are overrides of the defaults, as flags are of
+    // the file.
+    let settings = Overrides {
+        width: ct.width,
+        height: ct.height,
+        azimuth: ct.azimuth,
+        elevation: ct.elevation,
+        distance: ct.distance,
+        fov: ct.fov,
+        slices: r.slices,
+        shadow_res: r.shadow_res,
+        light,
+        ambient: l.ambient,
+        diffuse: l.diffuse,
+        background: r.background,
+        scattering: l.scattering,
+        range: None,
+        threads: r.threads,
+        decomposition: None,
+    };
     scene
-        .validate()
+        .apply(&settings)
         .map_err(|e| FileError::new(path, e.message))?;
     Ok(scene)
 }

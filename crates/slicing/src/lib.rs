@@ -68,12 +68,17 @@ impl LightFrame {
 
 /// The 8 corners of the box `[−s/2, s/2]`.
 pub fn corners(size: DVec3) -> [DVec3; 8] {
-    let h = 0.5 * size;
+    box_corners(-0.5 * size, 0.5 * size)
+}
+
+/// The 8 corners of the box `[lo, hi]`; bit 0, 1, 2 of the index picks
+/// `hi` along x, y, z.
+pub fn box_corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
     std::array::from_fn(|n| {
         DVec3::new(
-            if n & 1 == 0 { -h.x } else { h.x },
-            if n & 2 == 0 { -h.y } else { h.y },
-            if n & 4 == 0 { -h.z } else { h.z },
+            if n & 1 == 0 { lo.x } else { hi.x },
+            if n & 2 == 0 { lo.y } else { hi.y },
+            if n & 4 == 0 { lo.z } else { hi.z },
         )
     })
 }
@@ -199,20 +204,14 @@ impl Plan {
 /// The vertices where the plane `x·h = c` cuts the box `[lo, hi]` (no
 /// particular order; empty when it misses).
 pub fn box_slice_polygon(lo: DVec3, hi: DVec3, h: DVec3, c: f64) -> Vec<DVec3> {
-    let corner = |n: usize| {
-        DVec3::new(
-            if n & 1 == 0 { lo.x } else { hi.x },
-            if n & 2 == 0 { lo.y } else { hi.y },
-            if n & 4 == 0 { lo.z } else { hi.z },
-        )
-    };
+    let corner = box_corners(lo, hi);
     let mut out = Vec::new();
     for a in 0..8usize {
         for bit in [1usize, 2, 4] {
             if a & bit != 0 {
                 continue;
             }
-            let (pa, pb) = (corner(a), corner(a | bit));
+            let (pa, pb) = (corner[a], corner[a | bit]);
             let (da, db) = (pa.dot(h) - c, pb.dot(h) - c);
             if (da <= 0.0 && db >= 0.0) || (da >= 0.0 && db <= 0.0) {
                 let t = if da == db { 0.0 } else { da / (da - db) };

@@ -77,33 +77,31 @@ enum Command {
     },
 }
 
-fn vec3(s: &str) -> std::result::Result<[f64; 3], String> {
+/// `n` comma-separated finite numbers, or a message saying what was found.
+fn numbers(s: &str, n: usize, what: &str) -> std::result::Result<Vec<f64>, String> {
     let v: Vec<f64> = s
         .split(',')
         .map(|p| {
             p.trim()
                 .parse::<f64>()
-                .map_err(|_| format!("`{p}` is not a number"))
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("`{p}` is not a finite number"))
         })
         .collect::<std::result::Result<_, _>>()?;
-    if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
-        return Err(format!("expected three finite numbers x,y,z, found `{s}`"));
+    if v.len() != n {
+        return Err(format!("expected {n} numbers {what}, found `{s}`"));
     }
+    Ok(v)
+}
+
+fn vec3(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v = numbers(s, 3, "x,y,z")?;
     Ok([v[0], v[1], v[2]])
 }
 
 fn pair(s: &str) -> std::result::Result<(f64, f64), String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("`{p}` is not a number"))
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    if v.len() != 2 {
-        return Err(format!("expected two numbers lo,hi, found `{s}`"));
-    }
+    let v = numbers(s, 2, "lo,hi")?;
     Ok((v[0], v[1]))
 }
 
