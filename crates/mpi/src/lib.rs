@@ -12,7 +12,7 @@
 
 use std::time::Instant;
 use tvr_composite::{Comm, Image};
-use tvr_render_cpu::{light_pass, render_pass, Field, LightBuffer, Region, Shading};
+use tvr_render_cpu::{light_pass, render_pass, Field, LightBuffer, Options, Region, Shading};
 use tvr_slicing::Plan;
 use tvr_transfer::TransferFunction;
 
@@ -36,6 +36,8 @@ pub struct Part<'a> {
     pub field: Field<'a>,
     /// The texture coordinates it owns.
     pub region: Region,
+    /// What the passes may skip.
+    pub options: Options,
 }
 
 /// Renders one frame on every rank of `comm`; rank 0 gets the image.
@@ -59,7 +61,7 @@ pub fn render_frame(
     let mut map = if is_last {
         vec![1.0f32; res * res]
     } else {
-        let (light, s) = light_pass(plan, part.field, tf, &part.region, shading);
+        let (light, s) = light_pass(plan, part.field, tf, &part.region, shading, part.options);
         stats.samples += s.samples;
         light.to_f32()
     };
@@ -68,7 +70,15 @@ pub fn render_frame(
     stats.pass1_ms = t0.elapsed().as_secs_f64() * 1e3;
 
     let t1 = Instant::now();
-    let (framelet, s) = render_pass(plan, part.field, tf, &part.region, shading, initial);
+    let (framelet, s) = render_pass(
+        plan,
+        part.field,
+        tf,
+        &part.region,
+        shading,
+        initial,
+        part.options,
+    );
     stats.samples += s.samples;
     stats.pass2_ms = t1.elapsed().as_secs_f64() * 1e3;
 
@@ -114,6 +124,7 @@ mod tests {
         let part = Part {
             field: Field::whole(&vol),
             region: Region::whole(),
+            options: Options::EXACT,
         };
         let (img, stats) =
             render_frame(&LocalComm, &plan, &tf, Shading::default(), part, &[0], &[0]);

@@ -14,7 +14,13 @@ pub struct Classifier {
     base: Vec<[f64; 4]>,
     /// RGBA slope on segment `j` (zero on the last, constant, one).
     slope: Vec<[f64; 4]>,
+    /// For bin `b` of `[0, 1]` in `LUT` bins, the segment holding `b/LUT`:
+    /// a starting point, so finding a segment takes a step or two.
+    start: Vec<u16>,
 }
+
+/// Bins of the segment-finding table.
+const LUT: usize = 4096;
 
 impl Classifier {
     /// Builds the table of `tf`.
@@ -37,16 +43,45 @@ impl Classifier {
                 }
             })
             .collect();
-        Classifier { xs, base, slope }
+        let start = (0..LUT)
+            .map(|b| {
+                let d = b as f64 / LUT as f64;
+                xs.partition_point(|&x| x <= d).saturating_sub(1) as u16
+            })
+            .collect();
+        Classifier {
+            xs,
+            base,
+            slope,
+            start,
+        }
     }
 
+    /// The segment `j` with `xs[j] ≤ d < xs[j+1]` (0 below `xs[0]`) and
+    /// `d − xs[j]` (0 below `xs[0]`, so the value is constant there).
     #[inline]
     fn segment(&self, d: f64) -> (usize, f64) {
         if d <= self.xs[0] {
             return (0, 0.0);
         }
-        let j = self.xs.partition_point(|&x| x <= d) - 1;
+        let b = ((d * LUT as f64) as usize).min(LUT - 1);
+        let mut j = self.start[b] as usize;
+        while j + 1 < self.xs.len() && self.xs[j + 1] <= d {
+            j += 1;
+        }
         (j, d - self.xs[j])
+    }
+
+    /// The largest opacity over densities `[lo, hi]`: the curve is linear
+    /// between control points, so it is attained at an end or a point.
+    pub fn max_alpha(&self, lo: f64, hi: f64) -> f64 {
+        let mut m = self.alpha(lo).max(self.alpha(hi));
+        for (j, &x) in self.xs.iter().enumerate() {
+            if x > lo && x < hi {
+                m = m.max(self.base[j][3]);
+            }
+        }
+        m
     }
 
     /// Opacity A at density `d`.
@@ -94,5 +129,15 @@ mod tests {
             }
             assert!((c.alpha(d) - b[3]).abs() < 1e-12);
         }
+        // Exactly at control points and just around them.
+        for &(x, _) in tf.curves[3].points() {
+            for d in [x, x - 1e-12, x + 1e-12] {
+                assert!((c.alpha(d) - tf.eval(d)[3]).abs() < 1e-12, "d = {d}");
+            }
+        }
+        // The opacity is zero exactly where max_alpha says so.
+        assert_eq!(c.max_alpha(0.0, 0.2), 0.0);
+        assert!(c.max_alpha(0.0, 0.2 + 1e-9) > 0.0);
+        assert_eq!(c.max_alpha(0.24, 0.26), 1.0);
     }
 }

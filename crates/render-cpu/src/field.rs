@@ -1,8 +1,12 @@
 //! Trilinear sampling of a density grid (a whole volume or a brick with its
-//! ghost voxels) at texture coordinates of the whole volume.
+//! ghost voxels) at texture coordinates of the whole volume, and the
+//! min/max grid over bricks of voxels that empty-space skipping tests.
 
 use tvr_scene::DVec3;
 use tvr_volume::Densities;
+
+/// Edge of a skipping brick, in voxels.
+pub const BRICK: usize = 8;
 
 /// Densities of voxels `origin .. origin + dims` of a `global`-sized grid.
 #[derive(Debug, Clone, Copy)]
@@ -15,6 +19,8 @@ pub struct Field<'a> {
     pub origin: [usize; 3],
     /// Voxels of the whole volume.
     pub global: [usize; 3],
+    /// Min/max per brick, for empty-space skipping (`None`: no skipping).
+    pub minmax: Option<&'a MinMax>,
 }
 
 impl<'a> Field<'a> {
@@ -25,33 +31,121 @@ impl<'a> Field<'a> {
             dims: d.dims,
             origin: [0; 3],
             global: d.dims,
+            minmax: None,
         }
     }
 
-    /// Trilinear, clamp-to-edge sample at texture coordinate `u`: voxel
-    /// centres sit at `(i + ½)/n`, so the continuous index is `u·n − ½`.
+    /// The same field with a min/max grid for empty-space skipping.
+    pub fn with_minmax(self, m: &'a MinMax) -> Field<'a> {
+        Field {
+            minmax: Some(m),
+            ..self
+        }
+    }
+
+    /// Continuous voxel index `u·n − ½` of texture coordinate `u` (voxel
+    /// centres sit at `(i + ½)/n`).
+    #[inline]
+    pub fn voxel_coords(&self, u: DVec3) -> [f64; 3] {
+        [
+            u.x * self.global[0] as f64 - 0.5,
+            u.y * self.global[1] as f64 - 0.5,
+            u.z * self.global[2] as f64 - 0.5,
+        ]
+    }
+
+    /// Trilinear, clamp-to-edge sample at texture coordinate `u`.
     #[inline]
     pub fn sample(&self, u: DVec3) -> f64 {
+        self.sample_voxel(self.voxel_coords(u))
+    }
+
+    /// Trilinear, clamp-to-edge sample at continuous voxel index `x`, which
+    /// must lie in `[−1, n]` per axis (any owned sample does).
+    #[inline]
+    pub fn sample_voxel(&self, x: [f64; 3]) -> f64 {
         let mut i0 = [0usize; 3];
         let mut i1 = [0usize; 3];
         let mut f = [0f64; 3];
         for a in 0..3 {
-            let n = self.global[a];
-            let x = u[a] * n as f64 - 0.5;
-            let fl = x.floor();
-            f[a] = x - fl;
-            let i = fl as isize;
-            let last = n as isize - 1;
-            i0[a] = (i.clamp(0, last) as usize) - self.origin[a];
-            i1[a] = ((i + 1).clamp(0, last) as usize) - self.origin[a];
+            // floor(x) for x ≥ −1 without a libm call.
+            let fl = (x[a] + 1.0) as isize - 1;
+            f[a] = x[a] - fl as f64;
+            let last = self.global[a] as isize - 1;
+            i0[a] = (fl.clamp(0, last) as usize) - self.origin[a];
+            i1[a] = ((fl + 1).clamp(0, last) as usize) - self.origin[a];
         }
         let (nx, nxy) = (self.dims[0], self.dims[0] * self.dims[1]);
-        let at = |x: usize, y: usize, z: usize| self.data[x + nx * y + nxy * z] as f64;
+        let (y0, y1, z0, z1) = (nx * i0[1], nx * i1[1], nxy * i0[2], nxy * i1[2]);
+        let d = self.data;
+        let at = |x: usize, yz: usize| d[x + yz] as f64;
         let lerp = |a: f64, b: f64, t: f64| a + t * (b - a);
-        let c00 = lerp(at(i0[0], i0[1], i0[2]), at(i1[0], i0[1], i0[2]), f[0]);
-        let c10 = lerp(at(i0[0], i1[1], i0[2]), at(i1[0], i1[1], i0[2]), f[0]);
-        let c01 = lerp(at(i0[0], i0[1], i1[2]), at(i1[0], i0[1], i1[2]), f[0]);
-        let c11 = lerp(at(i0[0], i1[1], i1[2]), at(i1[0], i1[1], i1[2]), f[0]);
+        let c00 = lerp(at(i0[0], y0 + z0), at(i1[0], y0 + z0), f[0]);
+        let c10 = lerp(at(i0[0], y1 + z0), at(i1[0], y1 + z0), f[0]);
+        let c01 = lerp(at(i0[0], y0 + z1), at(i1[0], y0 + z1), f[0]);
+        let c11 = lerp(at(i0[0], y1 + z1), at(i1[0], y1 + z1), f[0]);
         lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2])
+    }
+
+    /// Index of the brick a sample at voxel index `x` falls in, or `None`
+    /// without a min/max grid.
+    #[inline]
+    pub fn brick_of(&self, x: [f64; 3]) -> Option<usize> {
+        let m = self.minmax?;
+        let mut b = [0usize; 3];
+        for a in 0..3 {
+            let fl = (x[a] + 1.0) as isize - 1;
+            let i = fl.clamp(0, self.global[a] as isize - 1) as usize;
+            b[a] = (i - m.origin[a]) / BRICK;
+        }
+        Some(b[0] + m.bricks[0] * (b[1] + m.bricks[1] * b[2]))
+    }
+}
+
+/// Smallest and largest density a trilinear sample can take in each brick:
+/// a sample whose lower neighbour is voxel `i` mixes voxels `i` and `i + 1`,
+/// so brick `b` spans voxels `B·b … B·b + B` (one into the next brick).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MinMax {
+    /// Bricks along each axis.
+    pub bricks: [usize; 3],
+    /// Global index of the first voxel (the field's origin).
+    pub origin: [usize; 3],
+    /// `(min, max)` per brick, x fastest.
+    pub range: Vec<(f32, f32)>,
+}
+
+impl MinMax {
+    /// The grid over a field's voxels.
+    pub fn new(field: &Field<'_>) -> MinMax {
+        let n = field.dims;
+        let bricks = n.map(|v| v.div_ceil(BRICK));
+        let mut range = vec![(f32::INFINITY, f32::NEG_INFINITY); bricks.iter().product()];
+        for bz in 0..bricks[2] {
+            for by in 0..bricks[1] {
+                for bx in 0..bricks[0] {
+                    let span =
+                        |b: usize, a: usize| (b * BRICK)..=((b * BRICK + BRICK).min(n[a] - 1));
+                    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                    for k in span(bz, 2) {
+                        for j in span(by, 1) {
+                            let row = n[0] * (j + n[1] * k);
+                            for &v in &field.data
+                                [row + bx * BRICK..=row + (bx * BRICK + BRICK).min(n[0] - 1)]
+                            {
+                                lo = lo.min(v);
+                                hi = hi.max(v);
+                            }
+                        }
+                    }
+                    range[bx + bricks[0] * (by + bricks[1] * bz)] = (lo, hi);
+                }
+            }
+        }
+        MinMax {
+            bricks,
+            origin: field.origin,
+            range,
+        }
     }
 }

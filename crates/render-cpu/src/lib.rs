@@ -18,11 +18,14 @@ mod field;
 mod light;
 mod passes;
 pub mod reference;
+mod spans;
 
 pub use classify::Classifier;
-pub use field::Field;
+pub use field::{Field, MinMax, BRICK};
 pub use light::{scatter_sigma, LightBuffer};
-pub use passes::{light_pass, render_pass, screen_rect, PassStats};
+pub use passes::{
+    light_pass, render_pass, screen_rect, Options, PassStats, EYE_EPSILON, LIGHT_EPSILON,
+};
 use tvr_scene::DVec3;
 
 /// The shading constants of a frame.

@@ -4,12 +4,51 @@
 use crate::classify::Classifier;
 use crate::field::Field;
 use crate::light::{scatter_sigma, LightBuffer};
+use crate::spans::{occupied_boxes, row_spans, RowSpans};
 use crate::{Region, Shading};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use tvr_composite::{Framelet, Rect};
 use tvr_scene::DVec3;
 use tvr_slicing::{box_corners, box_slice_polygon, Plan};
+
+/// Work the passes may skip. Skipping empty space is exact (a sample in a
+/// brick whose densities all have zero opacity contributes nothing);
+/// termination changes the picture by less than its thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Skip samples in bricks of zero opacity (needs a [`crate::MinMax`]
+    /// in the field).
+    pub skip_empty: bool,
+    /// Stop eye pixels whose remaining transmittance times the brightest
+    /// possible sample, `(1 − A)·(k_a + k_d)`, is below [`EYE_EPSILON`]
+    /// (front-to-back order only), and light texels whose transmittance is
+    /// below [`LIGHT_EPSILON`]/`k_d` (without scattering).
+    pub terminate: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            skip_empty: true,
+            terminate: true,
+        }
+    }
+}
+
+impl Options {
+    /// Every sample evaluated: the order of work of the scalar reference.
+    pub const EXACT: Options = Options {
+        skip_empty: false,
+        terminate: false,
+    };
+}
+
+/// A pixel stops once all it could still gain is below this (per channel).
+pub const EYE_EPSILON: f64 = 2e-5;
+/// A texel stops once its transmittance (times `k_d`) is below this; what
+/// it could still lose changes a pixel by at most as much.
+pub const LIGHT_EPSILON: f64 = 2e-5;
 
 /// Counters of one pass.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -112,6 +151,16 @@ struct Ctx<'a> {
     region: &'a Region,
     shading: Shading,
     samples: AtomicU64,
+    /// Per brick: is every density in it of zero opacity?
+    empty: Option<Vec<bool>>,
+    /// Eye pixels stop at this alpha (above 1: never).
+    eye_stop: f64,
+    /// Light texels stop below this transmittance (0: never).
+    light_stop: f64,
+    /// World boxes of the non-empty bricks (with `empty`).
+    boxes: Vec<(DVec3, DVec3)>,
+    /// Per light-texel row and slice, the texels to visit (with `empty`).
+    light_spans: Option<RowSpans>,
 }
 
 impl<'a> Ctx<'a> {
@@ -121,15 +170,83 @@ impl<'a> Ctx<'a> {
         tf: &tvr_transfer::TransferFunction,
         region: &'a Region,
         shading: Shading,
+        opts: Options,
     ) -> Ctx<'a> {
+        let cls = Classifier::new(tf);
+        let empty = match (opts.skip_empty, field.minmax) {
+            (true, Some(m)) => Some(
+                m.range
+                    .iter()
+                    .map(|&(lo, hi)| cls.max_alpha(lo as f64, hi as f64) <= 0.0)
+                    .collect::<Vec<bool>>(),
+            ),
+            _ => None,
+        };
+        let gain = (shading.ambient + shading.diffuse).max(1.0);
+        let (eye_stop, light_stop) = if opts.terminate {
+            let light = if shading.scattering > 0.0 || shading.diffuse <= 0.0 {
+                0.0
+            } else {
+                LIGHT_EPSILON / shading.diffuse.max(1.0)
+            };
+            (1.0 - EYE_EPSILON / gain, light)
+        } else {
+            (2.0, 0.0)
+        };
+        let boxes = match &empty {
+            Some(e) => occupied_boxes(&field, e, plan.size),
+            None => Vec::new(),
+        };
+        let light_spans = empty.as_ref().map(|_| {
+            let r = plan.light.res;
+            row_spans(plan, r, r, &boxes, |corners| {
+                let b = bounds_of(corners.iter().map(|&p| plan.light.coords(p)), r, r);
+                b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
+            })
+        });
         Ctx {
             plan,
             field,
-            cls: Classifier::new(tf),
+            cls,
             region,
             shading,
             samples: AtomicU64::new(0),
+            empty,
+            eye_stop,
+            light_stop,
+            boxes,
+            light_spans,
         }
+    }
+
+    /// Per pixel row and slice, the pixels to visit.
+    fn eye_spans(&self) -> Option<RowSpans> {
+        self.empty.as_ref()?;
+        let (w, h) = (self.plan.camera.width, self.plan.camera.height);
+        Some(row_spans(
+            self.plan,
+            w,
+            h,
+            &self.boxes,
+            |corners| match project(self.plan, corners) {
+                None => (0, w - 1, 0, h - 1),
+                Some(px) => bounds_of(px.into_iter(), w, h)
+                    .map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1)),
+            },
+        ))
+    }
+
+    /// Density at texture coordinate `u`, or `None` in a brick of zero
+    /// opacity.
+    #[inline]
+    fn density(&self, u: DVec3) -> Option<f64> {
+        let x = self.field.voxel_coords(u);
+        if let (Some(empty), Some(b)) = (&self.empty, self.field.brick_of(x)) {
+            if empty[b] {
+                return None;
+            }
+        }
+        Some(self.field.sample_voxel(x))
     }
 
     /// Texture coordinate of world point `p`, if the region owns it.
@@ -141,7 +258,7 @@ impl<'a> Ctx<'a> {
 
     /// `T_{k+1} = T_k·(1 − α'_light)` over the texels slice `k`'s polygon
     /// covers, then the scattering blur.
-    fn light_slice(&self, light: &mut LightBuffer, c: f64, poly: &[DVec3]) {
+    fn light_slice(&self, light: &mut LightBuffer, k: usize, c: f64, poly: &[DVec3]) {
         let plan = self.plan;
         let frame = &plan.light;
         let r = frame.res;
@@ -156,13 +273,24 @@ impl<'a> Ctx<'a> {
             .map(|(dj, row)| {
                 let j = b.y0 + dj;
                 let mut n = 0;
-                for (i, t) in row.iter_mut().enumerate().take(b.x1 + 1).skip(b.x0) {
+                let (x0, x1) = match &self.light_spans {
+                    None => (b.x0, b.x1),
+                    Some(s) => match s.get(j, k) {
+                        None => return 0,
+                        Some((a, z)) => (a.max(b.x0), z.min(b.x1)),
+                    },
+                };
+                for (i, t) in row.iter_mut().enumerate().take(x1 + 1).skip(x0) {
+                    if *t < self.light_stop {
+                        continue;
+                    }
                     let q = frame.texel_centre(i, j);
                     let Some(u) = self.owned(plan.light_sample(q, c)) else {
                         continue;
                     };
+                    let Some(d) = self.density(u) else { continue };
                     n += 1;
-                    let a = self.cls.alpha(self.field.sample(u));
+                    let a = self.cls.alpha(d);
                     if a > 0.0 {
                         // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ)
                         *t *= (1.0 - a).powf(exponent);
@@ -196,14 +324,15 @@ pub fn light_pass(
     tf: &tvr_transfer::TransferFunction,
     region: &Region,
     shading: Shading,
+    opts: Options,
 ) -> (LightBuffer, PassStats) {
-    let ctx = Ctx::new(plan, field, tf, region, shading);
+    let ctx = Ctx::new(plan, field, tf, region, shading, opts);
     let mut light = LightBuffer::ones(plan.light.res);
     for k in 0..plan.slices {
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if !poly.is_empty() {
-            ctx.light_slice(&mut light, c, &poly);
+            ctx.light_slice(&mut light, k, c, &poly);
         }
     }
     let samples = ctx.samples.load(Ordering::Relaxed);
@@ -229,8 +358,13 @@ pub fn render_pass(
     region: &Region,
     shading: Shading,
     mut light: LightBuffer,
+    opts: Options,
 ) -> (Framelet, PassStats) {
-    let ctx = Ctx::new(plan, field, tf, region, shading);
+    let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
+    if !plan.front_to_back {
+        // Back to front, what lies in front is not known yet.
+        ctx.eye_stop = 2.0;
+    }
     let rect = screen_rect(plan, region);
     let mut acc = vec![[0.0f64; 4]; rect.area()];
     let rays: Vec<PixelRay> = (0..rect.area())
@@ -247,6 +381,7 @@ pub fn render_pass(
         .collect();
     let eye_h = plan.eye.dot(plan.h);
     let (ka, kd) = (shading.ambient, shading.diffuse);
+    let spans = ctx.eye_spans();
     for k in 0..plan.slices {
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
@@ -272,6 +407,7 @@ pub fn render_pass(
             if x0 <= x1 && y0 <= y1 {
                 let lt = &light;
                 let ry = &rays;
+                let sp = &spans;
                 let rows = &mut acc[(y0 - rect.y) * rect.w..(y1 - rect.y + 1) * rect.w];
                 let count: u64 = rows
                     .par_chunks_mut(rect.w)
@@ -279,7 +415,20 @@ pub fn render_pass(
                     .map(|(dy, row)| {
                         let base = (y0 - rect.y + dy) * rect.w;
                         let mut n = 0;
-                        for xi in (x0 - rect.x)..=(x1 - rect.x) {
+                        let (sx0, sx1) = match sp {
+                            None => (x0, x1),
+                            Some(s) => match s.get(y0 + dy, k) {
+                                None => return 0,
+                                Some((a, z)) => (a.max(x0), z.min(x1)),
+                            },
+                        };
+                        if sx0 > sx1 {
+                            return 0;
+                        }
+                        for xi in (sx0 - rect.x)..=(sx1 - rect.x) {
+                            if row[xi][3] >= ctx.eye_stop {
+                                continue;
+                            }
                             let ray = ry[base + xi];
                             // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
                             let t = (c - eye_h) * ray.inv_dh;
@@ -288,8 +437,8 @@ pub fn render_pass(
                             }
                             let p = plan.eye + t * ray.dir;
                             let Some(u) = ctx.owned(p) else { continue };
+                            let Some(d) = ctx.density(u) else { continue };
                             n += 1;
-                            let d = ctx.field.sample(u);
                             let a = ctx.cls.alpha(d);
                             if a <= 0.0 {
                                 continue;
@@ -319,9 +468,10 @@ pub fn render_pass(
                 ctx.samples.fetch_add(count, Ordering::Relaxed);
             }
         }
-        // The last slice's light update would feed no later slice.
-        if k + 1 < plan.slices {
-            ctx.light_slice(&mut light, c, &poly);
+        // The last slice's light update would feed no later slice, and
+        // without k_d nothing reads the light buffer.
+        if k + 1 < plan.slices && shading.diffuse > 0.0 {
+            ctx.light_slice(&mut light, k, c, &poly);
         }
     }
     let pixels = acc

@@ -2,7 +2,9 @@
 //! analytic slabs and shadows, and convergence in the slice count.
 
 use tvr_composite::Image;
-use tvr_render_cpu::{light_pass, reference, render_pass, Field, LightBuffer, Region, Shading};
+use tvr_render_cpu::{
+    light_pass, reference, render_pass, Field, LightBuffer, MinMax, Options, Region, Shading,
+};
 use tvr_scene::{Camera, DVec3, Light, LightDir};
 use tvr_slicing::Plan;
 use tvr_transfer::{Curve, TransferFunction};
@@ -26,13 +28,25 @@ impl Rng {
 }
 
 fn production(plan: &Plan, vol: &Densities, tf: &TransferFunction, shading: Shading) -> Image {
+    render_with(plan, vol, tf, shading, Options::EXACT)
+}
+
+fn render_with(
+    plan: &Plan,
+    vol: &Densities,
+    tf: &TransferFunction,
+    shading: Shading,
+    opts: Options,
+) -> Image {
+    let minmax = MinMax::new(&Field::whole(vol));
     let (f, _) = render_pass(
         plan,
-        Field::whole(vol),
+        Field::whole(vol).with_minmax(&minmax),
         tf,
         &Region::whole(),
         shading,
         LightBuffer::ones(plan.light.res),
+        opts,
     );
     let mut img = Image::transparent(plan.camera.width, plan.camera.height);
     img.over_framelet_below(&f);
@@ -287,6 +301,7 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
         &tf,
         &Region::whole(),
         Shading::default(),
+        Options::EXACT,
     );
     for (x, n_solid) in [(-0.25, n_occ + n_rec), (0.25, n_rec)] {
         let p = DVec3::new(x, 0.1, 0.0);
@@ -391,4 +406,122 @@ fn converges_with_the_slice_count() {
             w[0] / w[1]
         );
     }
+}
+
+#[test]
+fn skipping_and_termination_stay_within_1e4_of_the_reference() {
+    let mut rng = Rng(0xD1B5_4A32_D192_ED03);
+    let (mut skipped, mut stopped) = (0, 0);
+    for case in 0..16 {
+        let dims = [rng.int(10, 24), rng.int(10, 24), rng.int(10, 24)];
+        // A few dense blobs in empty space, so bricks empty out and rays
+        // saturate.
+        let blobs: Vec<([f64; 3], f64)> = (0..3)
+            .map(|_| ([rng.next(), rng.next(), rng.next()], rng.range(0.1, 0.3)))
+            .collect();
+        let mut data = Vec::new();
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let u = [i, j, k]
+                        .iter()
+                        .zip(dims)
+                        .map(|(&v, n)| (v as f64 + 0.5) / n as f64)
+                        .collect::<Vec<_>>();
+                    let mut d: f64 = 0.0;
+                    for (c, r) in &blobs {
+                        let r2: f64 = (0..3).map(|a| (u[a] - c[a]).powi(2)).sum();
+                        if r2 < r * r {
+                            d = d.max(1.0 - r2.sqrt() / r + 0.2 * rng.next());
+                        }
+                    }
+                    data.push(d.min(1.0) as f32);
+                }
+            }
+        }
+        let vol = Densities { dims, data };
+        let t0 = rng.range(0.05, 0.3);
+        let tf = TransferFunction {
+            curves: [
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 1.0),
+                Curve::new(vec![(t0, 0.0), (t0 + 0.1, rng.range(0.5, 1.0))]).unwrap(),
+            ],
+        };
+        let camera = Camera {
+            azimuth: rng.range(0.0, 360.0),
+            elevation: rng.range(-60.0, 60.0),
+            width: rng.int(20, 40),
+            height: rng.int(20, 40),
+            ..Camera::default()
+        };
+        let mut dir = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(0.2, 1.0),
+        );
+        if case % 2 == 1 {
+            dir.z = -dir.z;
+        }
+        let light = Light {
+            dir: LightDir::Camera(dir),
+            ambient: rng.range(0.0, 0.5),
+            diffuse: rng.range(0.5, 1.5),
+            scattering: 0.0,
+        };
+        let plan = Plan::new(
+            &camera,
+            light.world_dir(&camera),
+            [1.0, 0.9, 0.8],
+            dims,
+            rng.int(20, 90),
+            rng.int(16, 48),
+        );
+        let shading = Shading::from(&light);
+        let want = reference::render(&plan, &vol, &tf, shading);
+        let got = render_with(&plan, &vol, &tf, shading, Options::default());
+        let max = got
+            .pixels
+            .iter()
+            .zip(&want)
+            .flat_map(|(g, w)| (0..4).map(move |c| (g[c] as f64 - w[c]).abs()))
+            .fold(0.0, f64::max);
+        assert!(max <= 1e-4, "case {case}: max abs difference {max:e}");
+        // Count what the options saved, so the test is not vacuous.
+        let minmax = MinMax::new(&Field::whole(&vol));
+        let count = |opts| {
+            render_pass(
+                &plan,
+                Field::whole(&vol).with_minmax(&minmax),
+                &tf,
+                &Region::whole(),
+                shading,
+                LightBuffer::ones(plan.light.res),
+                opts,
+            )
+            .1
+            .samples
+        };
+        let exact = count(Options::EXACT);
+        let skip = count(Options {
+            skip_empty: true,
+            terminate: false,
+        });
+        let both = count(Options::default());
+        if skip < exact {
+            skipped += 1;
+        }
+        if both < skip {
+            stopped += 1;
+        }
+    }
+    assert!(
+        skipped >= 12,
+        "empty-space skipping saved work in only {skipped} of 16 cases"
+    );
+    assert!(
+        stopped >= 4,
+        "termination saved work in only {stopped} of 16 cases"
+    );
 }

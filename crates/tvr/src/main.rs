@@ -14,7 +14,7 @@ use std::time::Instant;
 use tvr_composite::{Image, LocalComm};
 use tvr_error::{FileError, Result};
 use tvr_mpi::{render_frame, FrameStats, Part};
-use tvr_render_cpu::{Field, Region, Shading};
+use tvr_render_cpu::{Field, MinMax, Options, Region, Shading};
 use tvr_scene::{
     DVec3, Decomposition, LightDir, Loaded, Overrides, Scene, TransferSource, MAX_ELEVATION,
 };
@@ -248,7 +248,7 @@ fn set_threads(scene: &Scene) {
 }
 
 /// One frame of `scene` at its camera: the distributed frame with one rank.
-fn frame(scene: &Scene, data: &Loaded) -> (Image, FrameStats) {
+fn frame(scene: &Scene, data: &Loaded, minmax: &MinMax) -> (Image, FrameStats) {
     let plan = Plan::new(
         &scene.camera,
         scene.light.world_dir(&scene.camera),
@@ -258,8 +258,9 @@ fn frame(scene: &Scene, data: &Loaded) -> (Image, FrameStats) {
         scene.render.shadow_res,
     );
     let part = Part {
-        field: Field::whole(&data.densities),
+        field: Field::whole(&data.densities).with_minmax(minmax),
         region: Region::whole(),
+        options: Options::default(),
     };
     let (img, stats) = render_frame(
         &LocalComm,
@@ -271,6 +272,11 @@ fn frame(scene: &Scene, data: &Loaded) -> (Image, FrameStats) {
         &[0],
     );
     (img.expect("rank 0 receives the frame"), stats)
+}
+
+/// The min/max brick grid for empty-space skipping, once per volume.
+fn minmax_of(data: &Loaded) -> MinMax {
+    MinMax::new(&Field::whole(&data.densities))
 }
 
 fn progress(len: usize, what: &str) -> ProgressBar {
@@ -294,7 +300,7 @@ fn cmd_render(path: &Path, output: &Path, orbit: Option<usize>, flags: &SceneFla
             output::check_writable(output)?;
             set_threads(&scene);
             let data = scene.load_data()?;
-            let (img, _) = frame(&scene, &data);
+            let (img, _) = frame(&scene, &data, &minmax_of(&data));
             output::write_image(output, &img, scene.render.background)
         }
         Some(0) => Err(FileError::usage("--orbit must be at least 1")),
@@ -308,11 +314,12 @@ fn cmd_render(path: &Path, output: &Path, orbit: Option<usize>, flags: &SceneFla
             set_threads(&scene);
             let data = scene.load_data()?;
             std::fs::create_dir_all(output).map_err(|e| FileError::io(output, &e))?;
+            let minmax = minmax_of(&data);
             let bar = progress(n, "orbit");
             let mut s = scene.clone();
             for i in 0..n {
                 s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / n as f64;
-                let (img, _) = frame(&s, &data);
+                let (img, _) = frame(&s, &data, &minmax);
                 let file = output.join(format!("frame_{i:04}.png"));
                 output::write_image(&file, &img, scene.render.background)?;
                 bar.inc(1);
@@ -398,13 +405,14 @@ fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Resu
     let mut ms = Vec::with_capacity(frames);
     let mut samples = 0u64;
     let mut passes = [Vec::new(), Vec::new(), Vec::new()];
+    let minmax = minmax_of(&data);
     let bar = progress(frames, "bench");
     let mut s = scene.clone();
     let t_all = Instant::now();
     for i in 0..frames {
         s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / frames as f64;
         let t = Instant::now();
-        let (_, st) = frame(&s, &data);
+        let (_, st) = frame(&s, &data, &minmax);
         ms.push(t.elapsed().as_secs_f64() * 1e3);
         samples += st.samples;
         passes[0].push(st.pass1_ms);
@@ -476,7 +484,7 @@ fn cmd_demo(output: &Path, flags: &SceneFlags) -> Result<()> {
     set_threads(&scene);
     let data = scene.classify(&demo::demo_volume())?;
     let t = Instant::now();
-    let (img, _) = frame(&scene, &data);
+    let (img, _) = frame(&scene, &data, &minmax_of(&data));
     output::write_image(output, &img, scene.render.background)?;
     println!(
         "wrote {} ({} x {}, {} slices, {:.2} s)",

@@ -1,0 +1,146 @@
+//! Where the slices can hold anything: from the bricks of non-zero opacity,
+//! for every pixel (or light texel) the range of slices whose samples may
+//! fall in such a brick, and from those, per row and slice, the columns to
+//! visit. Conservative by construction: a skipped sample lies outside every
+//! non-empty brick, so skipping it is exact.
+
+use crate::field::{Field, BRICK};
+use tvr_scene::DVec3;
+use tvr_slicing::{box_corners, Plan};
+
+/// Per row and slice, the columns `[x0, x1]` to visit (`x0 > x1`: none).
+#[derive(Debug, Clone)]
+pub struct RowSpans {
+    slices: usize,
+    x0: Vec<u32>,
+    x1: Vec<u32>,
+}
+
+impl RowSpans {
+    /// The columns of row `y` that slice `k` may touch.
+    #[inline]
+    pub fn get(&self, y: usize, k: usize) -> Option<(usize, usize)> {
+        let i = y * self.slices + k;
+        let (a, b) = (self.x0[i], self.x1[i]);
+        (a <= b).then_some((a as usize, b as usize))
+    }
+}
+
+/// World boxes of the non-empty bricks (`empty[b]` false), each grown by a
+/// hair so rounding never loses a sample on a face.
+pub fn occupied_boxes(field: &Field<'_>, empty: &[bool], size: DVec3) -> Vec<(DVec3, DVec3)> {
+    let Some(m) = field.minmax else {
+        return Vec::new();
+    };
+    let n = field.global;
+    let mut out = Vec::new();
+    for bz in 0..m.bricks[2] {
+        for by in 0..m.bricks[1] {
+            for bx in 0..m.bricks[0] {
+                if empty[bx + m.bricks[0] * (by + m.bricks[1] * bz)] {
+                    continue;
+                }
+                // Samples whose lower neighbour is voxel i ∈ [B·b, B·b + B)
+                // lie at voxel index x ∈ [B·b, B·b + B); the first and last
+                // bricks also take the clamped half voxel at the faces.
+                let span = |b: usize, a: usize| {
+                    let first = m.origin[a] + b * BRICK;
+                    let lo = if first == 0 { -0.5 } else { first as f64 };
+                    let hi = ((first + BRICK) as f64).min(n[a] as f64 - 0.5);
+                    let to_world = |x: f64| ((x + 0.5) / n[a] as f64 - 0.5) * size[a];
+                    let eps = 1e-9 * size[a];
+                    (to_world(lo) - eps, to_world(hi) + eps)
+                };
+                let (x, y, z) = (span(bx, 0), span(by, 1), span(bz, 2));
+                out.push((DVec3::new(x.0, y.0, z.0), DVec3::new(x.1, y.1, z.1)));
+            }
+        }
+    }
+    out
+}
+
+/// The slices whose planes `c_k = c_max − (k + ½)Δ` cross `[c_lo, c_hi]`,
+/// grown by one on each side for rounding.
+fn slice_range(plan: &Plan, c_lo: f64, c_hi: f64) -> Option<(usize, usize)> {
+    let n = plan.slices as f64;
+    let k_lo = ((plan.c_max - c_hi) / plan.spacing - 0.5).floor() - 1.0;
+    let k_hi = ((plan.c_max - c_lo) / plan.spacing - 0.5).ceil() + 1.0;
+    if k_hi < 0.0 || k_lo > n - 1.0 {
+        return None;
+    }
+    Some((k_lo.max(0.0) as usize, k_hi.min(n - 1.0) as usize))
+}
+
+/// Row spans over a `w × h` grid of cells: `cells` maps each box (its
+/// corners) to the cells `(x0, x1, y0, y1)` it may cover (inclusive,
+/// `x0 > x1` for none), which get marked with the slices the box spans.
+pub fn row_spans(
+    plan: &Plan,
+    w: usize,
+    h: usize,
+    boxes: &[(DVec3, DVec3)],
+    cells: impl Fn(&[DVec3; 8]) -> (usize, usize, usize, usize),
+) -> RowSpans {
+    let ns = plan.slices;
+    // Per cell, the union of the boxes' slice ranges, as one interval.
+    let mut lo = vec![u32::MAX; w * h];
+    let mut hi = vec![0u32; w * h];
+    for &(a, b) in boxes {
+        let corners = box_corners(a, b);
+        let proj = corners.map(|p| p.dot(plan.h));
+        let c_lo = proj.iter().cloned().fold(f64::INFINITY, f64::min);
+        let c_hi = proj.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let Some((k0, k1)) = slice_range(plan, c_lo, c_hi) else {
+            continue;
+        };
+        let (x0, x1, y0, y1) = cells(&corners);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let i = x + w * y;
+                lo[i] = lo[i].min(k0 as u32);
+                hi[i] = hi[i].max(k1 as u32);
+            }
+        }
+    }
+    // Per row and slice, the first and last column whose interval holds
+    // the slice: a sweep with "next unfilled slice" pointers, so each row
+    // costs O(w + slices).
+    let mut x0 = vec![1u32; h * ns];
+    let mut x1 = vec![0u32; h * ns];
+    let mut next: Vec<u32> = Vec::with_capacity(ns + 1);
+    for y in 0..h {
+        for (dst, cols) in [(&mut x0, false), (&mut x1, true)] {
+            next.clear();
+            next.extend(0..=ns as u32);
+            let order: Box<dyn Iterator<Item = usize>> = if cols {
+                Box::new((0..w).rev())
+            } else {
+                Box::new(0..w)
+            };
+            for x in order {
+                let i = x + w * y;
+                if lo[i] > hi[i] {
+                    continue;
+                }
+                let mut k = find(&mut next, lo[i] as usize);
+                while k <= hi[i] as usize {
+                    dst[y * ns + k] = x as u32;
+                    next[k] = k as u32 + 1;
+                    k = find(&mut next, k + 1);
+                }
+            }
+        }
+    }
+    RowSpans { slices: ns, x0, x1 }
+}
+
+/// The first unfilled slot at or after `k` (`next[k] == k` when unfilled),
+/// with path halving.
+fn find(next: &mut [u32], mut k: usize) -> usize {
+    while next[k] as usize != k {
+        let up = next[next[k] as usize];
+        next[k] = up;
+        k = up as usize;
+    }
+    k
+}
