@@ -293,7 +293,7 @@ impl<'a> Ctx<'a> {
                     let a = self.cls.alpha(d);
                     if a > 0.0 {
                         // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ)
-                        *t *= (1.0 - a).powf(exponent);
+                        *t *= transmit(a, exponent);
                     }
                 }
                 n
@@ -445,7 +445,7 @@ pub fn render_pass(
                             }
                             let col = ctx.cls.rgba(d);
                             // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-                            let alpha = 1.0 - (1.0 - a).powf(ray.exponent);
+                            let alpha = 1.0 - transmit(a, ray.exponent);
                             // Contribution α'·c·(k_a + k_d·T_k).
                             let wgt = alpha * (ka + kd * lt.lookup(&plan.light, p));
                             let src = [wgt * col[0], wgt * col[1], wgt * col[2], alpha];
@@ -480,4 +480,85 @@ pub fn render_pass(
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
     (Framelet { rect, pixels }, PassStats { samples })
+}
+
+/// `(1 − A)^e`, the transmittance of one opacity-corrected sample, as
+/// `2^(e·log2(1 − A))` with short polynomials (relative error below 1e-7
+/// for `A ∈ [0, 1)`, far inside the 1e-5 budget against the reference, at
+/// a fraction of libm's `pow`).
+#[inline]
+fn transmit(a: f64, e: f64) -> f64 {
+    let x = 1.0 - a;
+    if x <= 0.0 {
+        return 0.0;
+    }
+    exp2(e * log2(x))
+}
+
+/// `log2(x)` for finite `x > 0`: `x = m·2^k`, `m ∈ [1, 2)`, and
+/// `ln m = 2·atanh(z)`, `z = (m − 1)/(m + 1) ∈ [0, ⅓]`, by its series.
+#[inline]
+fn log2(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let k = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let z = (m - 1.0) / (m + 1.0);
+    let z2 = z * z;
+    let s = z
+        * (2.0
+            + z2 * (2.0 / 3.0
+                + z2 * (2.0 / 5.0
+                    + z2 * (2.0 / 7.0
+                        + z2 * (2.0 / 9.0
+                            + z2 * (2.0 / 11.0 + z2 * (2.0 / 13.0 + z2 * (2.0 / 15.0))))))));
+    k as f64 + s * std::f64::consts::LOG2_E
+}
+
+/// `2^y` for `y ≤ 0` (underflowing to 0 below −1022): `y = n + f`,
+/// `f ∈ [0, 1)`, `2^f = e^(f·ln 2)` by its Taylor series.
+#[inline]
+fn exp2(y: f64) -> f64 {
+    if y < -1022.0 {
+        return 0.0;
+    }
+    let n = y.floor();
+    let t = (y - n) * std::f64::consts::LN_2;
+    let mut p = 1.0 / 479_001_600.0; // 1/12!
+    for d in [
+        39_916_800.0,
+        3_628_800.0,
+        362_880.0,
+        40_320.0,
+        5_040.0,
+        720.0,
+        120.0,
+        24.0,
+        6.0,
+        2.0,
+        1.0,
+        1.0,
+    ] {
+        p = p * t + 1.0 / d;
+    }
+    p * f64::from_bits(((n as i64 + 1023) as u64) << 52)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transmit_matches_pow() {
+        let mut worst = 0.0f64;
+        for i in 0..2000 {
+            let a = i as f64 / 2000.0;
+            for e in [0.01, 0.3, 1.0, 1.7, 4.0, 25.0] {
+                let want = (1.0 - a).powf(e);
+                let got = transmit(a, e);
+                worst = worst.max((got - want).abs() / want.max(1e-300));
+            }
+        }
+        assert!(worst < 1e-7, "worst relative error {worst:e}");
+        assert_eq!(transmit(1.0, 2.0), 0.0);
+    }
 }
