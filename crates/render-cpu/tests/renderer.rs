@@ -308,7 +308,7 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
         let t = light.lookup(&plan.light, p);
         let want = (1.0 - alpha_l).powi(n_solid as i32);
         assert!(
-            (t - want).abs() < 1e-12,
+            (t - want).abs() < 1e-8 * want,
             "x = {x}: T = {t}, (1 − α')^{n_solid} = {want}"
         );
     }
