@@ -59,7 +59,7 @@ impl Classifier {
 
     /// The segment `j` with `xs[j] ≤ d < xs[j+1]` (0 below `xs[0]`) and
     /// `d − xs[j]` (0 below `xs[0]`, so the value is constant there).
-    #[inline]
+    #[inline(always)]
     fn segment(&self, d: f64) -> (usize, f64) {
         if d <= self.xs[0] {
             return (0, 0.0);
@@ -85,14 +85,14 @@ impl Classifier {
     }
 
     /// Opacity A at density `d`.
-    #[inline]
+    #[inline(always)]
     pub fn alpha(&self, d: f64) -> f64 {
         let (j, t) = self.segment(d);
         self.base[j][3] + self.slope[j][3] * t
     }
 
     /// `(R, G, B, A)` at density `d`.
-    #[inline]
+    #[inline(always)]
     pub fn rgba(&self, d: f64) -> [f64; 4] {
         let (j, t) = self.segment(d);
         let (b, s) = (&self.base[j], &self.slope[j]);

@@ -45,7 +45,7 @@ impl<'a> Field<'a> {
 
     /// Continuous voxel index `u·n − ½` of texture coordinate `u` (voxel
     /// centres sit at `(i + ½)/n`).
-    #[inline]
+    #[inline(always)]
     pub fn voxel_coords(&self, u: DVec3) -> [f64; 3] {
         [
             u.x * self.global[0] as f64 - 0.5,
@@ -55,14 +55,14 @@ impl<'a> Field<'a> {
     }
 
     /// Trilinear, clamp-to-edge sample at texture coordinate `u`.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, u: DVec3) -> f64 {
         self.sample_voxel(self.voxel_coords(u))
     }
 
     /// Trilinear, clamp-to-edge sample at continuous voxel index `x`, which
     /// must lie in `[−1, n]` per axis (any owned sample does).
-    #[inline]
+    #[inline(always)]
     pub fn sample_voxel(&self, x: [f64; 3]) -> f64 {
         let mut i0 = [0usize; 3];
         let mut i1 = [0usize; 3];
@@ -89,7 +89,7 @@ impl<'a> Field<'a> {
 
     /// Index of the brick a sample at voxel index `x` falls in, or `None`
     /// without a min/max grid.
-    #[inline]
+    #[inline(always)]
     pub fn brick_of(&self, x: [f64; 3]) -> Option<usize> {
         let m = self.minmax?;
         let mut b = [0usize; 3];

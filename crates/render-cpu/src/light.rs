@@ -38,13 +38,13 @@ impl LightBuffer {
 
     /// Bilinear lookup at world point `p`: at `(s, t)` from
     /// [`LightFrame::coords`], indices clamped to `[0, R − 1]`.
-    #[inline]
+    #[inline(always)]
     pub fn lookup(&self, frame: &LightFrame, p: DVec3) -> f64 {
         let (s, t) = frame.coords(p);
         let last = self.res as isize - 1;
-        let (s0, t0) = (s.floor(), t.floor());
-        let (fs, ft) = (s - s0, t - t0);
-        let (si, ti) = (s0 as isize, t0 as isize);
+        // floor without a libm call; lookups lie within a texel of the map.
+        let (si, ti) = (floor_near(s), floor_near(t));
+        let (fs, ft) = (s - si as f64, t - ti as f64);
         let i0 = si.clamp(0, last) as usize;
         let i1 = (si + 1).clamp(0, last) as usize;
         let j0 = ti.clamp(0, last) as usize;
@@ -91,6 +91,13 @@ impl LightBuffer {
             }
         }
     }
+}
+
+/// `⌊x⌋` for `x > −2²⁰` (truncation after a shift; no libm call).
+#[inline(always)]
+pub(crate) fn floor_near(x: f64) -> isize {
+    const SHIFT: f64 = (1u64 << 20) as f64;
+    (x + SHIFT) as isize - (1 << 20)
 }
 
 /// The scattering blur's width in texels: `σ = s·√(Δ/(l·h))` world units

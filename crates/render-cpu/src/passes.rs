@@ -161,6 +161,14 @@ struct Ctx<'a> {
     boxes: Vec<(DVec3, DVec3)>,
     /// Per light-texel row and slice, the texels to visit (with `empty`).
     light_spans: Option<RowSpans>,
+    /// World to voxel index: `x = p·scale + offset` (`= u·n − ½`).
+    scale: DVec3,
+    offset: DVec3,
+    /// The region's owned voxel-index box, `[vlo, vhi)` (closed where
+    /// `hi_closed`): the ownership test of [`Region::owns`] in voxel units,
+    /// one expression for every rank.
+    vlo: [f64; 3],
+    vhi: [f64; 3],
 }
 
 impl<'a> Ctx<'a> {
@@ -204,6 +212,11 @@ impl<'a> Ctx<'a> {
                 b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
             })
         });
+        let n = DVec3::new(
+            field.global[0] as f64,
+            field.global[1] as f64,
+            field.global[2] as f64,
+        );
         Ctx {
             plan,
             field,
@@ -216,7 +229,139 @@ impl<'a> Ctx<'a> {
             light_stop,
             boxes,
             light_spans,
+            scale: n / plan.size,
+            offset: 0.5 * n - DVec3::splat(0.5),
+            vlo: std::array::from_fn(|a| region.lo[a] * n[a] - 0.5),
+            vhi: std::array::from_fn(|a| region.hi[a] * n[a] - 0.5),
         }
+    }
+
+    /// One row of the light pass, texels `x0..=x1`, sample of texel `i` at
+    /// voxel index `base + i·step_i`; returns the samples evaluated.
+    #[inline]
+    fn light_row(&self, row: &mut [f64], x0: usize, x1: usize, base: DVec3, step_i: DVec3, exponent: f64) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        if *HAS_AVX2 {
+            // SAFETY: the CPU has AVX2 and FMA (checked at run time).
+            return unsafe { self.light_row_avx2(row, x0, x1, base, step_i, exponent) };
+        }
+        self.light_row_body(row, x0, x1, base, step_i, exponent)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn light_row_avx2(&self, row: &mut [f64], x0: usize, x1: usize, base: DVec3, step_i: DVec3, exponent: f64) -> u64 {
+        self.light_row_body(row, x0, x1, base, step_i, exponent)
+    }
+
+    #[inline(always)]
+    fn light_row_body(&self, row: &mut [f64], x0: usize, x1: usize, base: DVec3, step_i: DVec3, exponent: f64) -> u64 {
+        let mut n = 0;
+        for (i, t) in row.iter_mut().enumerate().take(x1 + 1).skip(x0) {
+            if *t < self.light_stop {
+                continue;
+            }
+            let v = base + i as f64 * step_i;
+            if !self.owns_voxel(v) {
+                continue;
+            }
+            let Some(d) = self.density_voxel(v) else { continue };
+            n += 1;
+            let a = self.cls.alpha(d);
+            if a > 0.0 {
+                // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ)
+                *t *= transmit(a, exponent);
+            }
+        }
+        n
+    }
+
+    /// One row of the eye pass over the pixels `range` of `row` (rays
+    /// alike), drawing slice plane `c` with light buffer `light`; returns
+    /// the samples evaluated.
+    #[inline]
+    fn eye_row(&self, row: &mut [[f64; 4]], rays: &[PixelRay], range: std::ops::RangeInclusive<usize>, c: f64, eye_h: f64, light: &LightBuffer) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        if *HAS_AVX2 {
+            // SAFETY: the CPU has AVX2 and FMA (checked at run time).
+            return unsafe { self.eye_row_avx2(row, rays, range, c, eye_h, light) };
+        }
+        self.eye_row_body(row, rays, range, c, eye_h, light)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn eye_row_avx2(&self, row: &mut [[f64; 4]], rays: &[PixelRay], range: std::ops::RangeInclusive<usize>, c: f64, eye_h: f64, light: &LightBuffer) -> u64 {
+        self.eye_row_body(row, rays, range, c, eye_h, light)
+    }
+
+    #[inline(always)]
+    fn eye_row_body(&self, row: &mut [[f64; 4]], rays: &[PixelRay], range: std::ops::RangeInclusive<usize>, c: f64, eye_h: f64, light: &LightBuffer) -> u64 {
+        let plan = self.plan;
+        let (ka, kd) = (self.shading.ambient, self.shading.diffuse);
+        let mut n = 0;
+        for xi in range {
+            if row[xi][3] >= self.eye_stop {
+                continue;
+            }
+            let ray = rays[xi];
+            // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
+            let t = (c - eye_h) * ray.inv_dh;
+            if t.is_nan() || t <= 0.0 || !ray.inv_dh.is_finite() {
+                continue;
+            }
+            let p = plan.eye + t * ray.dir;
+            let v = p * self.scale + self.offset;
+            if !self.owns_voxel(v) {
+                continue;
+            }
+            let Some(d) = self.density_voxel(v) else { continue };
+            n += 1;
+            let col = self.cls.rgba(d);
+            let a = col[3];
+            if a <= 0.0 {
+                continue;
+            }
+            // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+            let alpha = 1.0 - transmit(a, ray.exponent);
+            // Contribution α'·c·(k_a + k_d·T_k).
+            let wgt = alpha * (ka + kd * light.lookup(&plan.light, p));
+            let src = [wgt * col[0], wgt * col[1], wgt * col[2], alpha];
+            let dst = &mut row[xi];
+            if plan.front_to_back {
+                let tr = 1.0 - dst[3];
+                for ch in 0..4 {
+                    dst[ch] += tr * src[ch];
+                }
+            } else {
+                let tr = 1.0 - alpha;
+                for ch in 0..4 {
+                    dst[ch] = src[ch] + tr * dst[ch];
+                }
+            }
+        }
+        n
+    }
+
+    /// Does the region own the sample at voxel index `v`?
+    #[inline(always)]
+    fn owns_voxel(&self, v: DVec3) -> bool {
+        (0..3).all(|a| {
+            v[a] >= self.vlo[a]
+                && (v[a] < self.vhi[a] || (self.region.hi_closed[a] && v[a] <= self.vhi[a]))
+        })
+    }
+
+    /// Density at voxel index `v`, or `None` in a brick of zero opacity.
+    #[inline(always)]
+    fn density_voxel(&self, v: DVec3) -> Option<f64> {
+        let x = [v.x, v.y, v.z];
+        if let (Some(empty), Some(b)) = (&self.empty, self.field.brick_of(x)) {
+            if empty[b] {
+                return None;
+            }
+        }
+        Some(self.field.sample_voxel(x))
     }
 
     /// Per pixel row and slice, the pixels to visit.
@@ -236,26 +381,6 @@ impl<'a> Ctx<'a> {
         ))
     }
 
-    /// Density at texture coordinate `u`, or `None` in a brick of zero
-    /// opacity.
-    #[inline]
-    fn density(&self, u: DVec3) -> Option<f64> {
-        let x = self.field.voxel_coords(u);
-        if let (Some(empty), Some(b)) = (&self.empty, self.field.brick_of(x)) {
-            if empty[b] {
-                return None;
-            }
-        }
-        Some(self.field.sample_voxel(x))
-    }
-
-    /// Texture coordinate of world point `p`, if the region owns it.
-    #[inline]
-    fn owned(&self, p: DVec3) -> Option<DVec3> {
-        let u = p / self.plan.size + DVec3::splat(0.5);
-        self.region.owns(u).then_some(u)
-    }
-
     /// `T_{k+1} = T_k·(1 − α'_light)` over the texels slice `k`'s polygon
     /// covers, then the scattering blur.
     fn light_slice(&self, light: &mut LightBuffer, k: usize, c: f64, poly: &[DVec3]) {
@@ -266,9 +391,19 @@ impl<'a> Ctx<'a> {
             return;
         };
         let exponent = plan.light_exponent();
+        // The light sample of texel (i, j) is q + l·(c − q·h)/(l·h), linear
+        // in q and so in (i, j): its voxel index is base_j + i·step_i.
+        let lh = plan.l_dot_h();
+        let along = |v: DVec3| v - plan.l * (v.dot(plan.h) / lh);
+        let step = frame.texel_size();
+        let q0 = frame.texel_centre(0, 0);
+        let origin = (along(q0) + plan.l * (c / lh)) * self.scale + self.offset;
+        let step_i = along(step * frame.e_x) * self.scale;
+        let step_j = along(step * frame.e_y) * self.scale;
         let rows = &mut light.t[b.y0 * r..(b.y1 + 1) * r];
         let count: u64 = rows
             .par_chunks_mut(r)
+            .with_min_len(rows_per_task(b.y1 + 1 - b.y0))
             .enumerate()
             .map(|(dj, row)| {
                 let j = b.y0 + dj;
@@ -280,22 +415,8 @@ impl<'a> Ctx<'a> {
                         Some((a, z)) => (a.max(b.x0), z.min(b.x1)),
                     },
                 };
-                for (i, t) in row.iter_mut().enumerate().take(x1 + 1).skip(x0) {
-                    if *t < self.light_stop {
-                        continue;
-                    }
-                    let q = frame.texel_centre(i, j);
-                    let Some(u) = self.owned(plan.light_sample(q, c)) else {
-                        continue;
-                    };
-                    let Some(d) = self.density(u) else { continue };
-                    n += 1;
-                    let a = self.cls.alpha(d);
-                    if a > 0.0 {
-                        // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ)
-                        *t *= transmit(a, exponent);
-                    }
-                }
+                let base = origin + j as f64 * step_j;
+                n += self.light_row(row, x0, x1, base, step_i, exponent);
                 n
             })
             .sum();
@@ -380,7 +501,6 @@ pub fn render_pass(
         })
         .collect();
     let eye_h = plan.eye.dot(plan.h);
-    let (ka, kd) = (shading.ambient, shading.diffuse);
     let spans = ctx.eye_spans();
     for k in 0..plan.slices {
         let c = plan.plane(k);
@@ -411,6 +531,7 @@ pub fn render_pass(
                 let rows = &mut acc[(y0 - rect.y) * rect.w..(y1 - rect.y + 1) * rect.w];
                 let count: u64 = rows
                     .par_chunks_mut(rect.w)
+                    .with_min_len(rows_per_task(y1 + 1 - y0))
                     .enumerate()
                     .map(|(dy, row)| {
                         let base = (y0 - rect.y + dy) * rect.w;
@@ -425,43 +546,8 @@ pub fn render_pass(
                         if sx0 > sx1 {
                             return 0;
                         }
-                        for xi in (sx0 - rect.x)..=(sx1 - rect.x) {
-                            if row[xi][3] >= ctx.eye_stop {
-                                continue;
-                            }
-                            let ray = ry[base + xi];
-                            // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
-                            let t = (c - eye_h) * ray.inv_dh;
-                            if t.is_nan() || t <= 0.0 || !ray.inv_dh.is_finite() {
-                                continue;
-                            }
-                            let p = plan.eye + t * ray.dir;
-                            let Some(u) = ctx.owned(p) else { continue };
-                            let Some(d) = ctx.density(u) else { continue };
-                            n += 1;
-                            let a = ctx.cls.alpha(d);
-                            if a <= 0.0 {
-                                continue;
-                            }
-                            let col = ctx.cls.rgba(d);
-                            // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-                            let alpha = 1.0 - transmit(a, ray.exponent);
-                            // Contribution α'·c·(k_a + k_d·T_k).
-                            let wgt = alpha * (ka + kd * lt.lookup(&plan.light, p));
-                            let src = [wgt * col[0], wgt * col[1], wgt * col[2], alpha];
-                            let dst = &mut row[xi];
-                            if plan.front_to_back {
-                                let tr = 1.0 - dst[3];
-                                for ch in 0..4 {
-                                    dst[ch] += tr * src[ch];
-                                }
-                            } else {
-                                let tr = 1.0 - alpha;
-                                for ch in 0..4 {
-                                    dst[ch] = src[ch] + tr * dst[ch];
-                                }
-                            }
-                        }
+                        let range = (sx0 - rect.x)..=(sx1 - rect.x);
+                        n += ctx.eye_row(&mut row[..], &ry[base..base + rect.w], range, c, eye_h, lt);
                         n
                     })
                     .sum();
@@ -482,11 +568,23 @@ pub fn render_pass(
     (Framelet { rect, pixels }, PassStats { samples })
 }
 
+/// Whether this CPU runs the AVX2 + FMA builds of the row loops.
+#[cfg(target_arch = "x86_64")]
+static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+});
+
+/// Rows per parallel task: a few tasks per thread, so a slice costs one
+/// fork-join of a handful of tasks rather than one per row.
+fn rows_per_task(rows: usize) -> usize {
+    rows.div_ceil(4 * rayon::current_num_threads()).max(1)
+}
+
 /// `(1 − A)^e`, the transmittance of one opacity-corrected sample, as
-/// `2^(e·log2(1 − A))` with short polynomials (relative error below 1e-7
-/// for `A ∈ [0, 1)`, far inside the 1e-5 budget against the reference, at
-/// a fraction of libm's `pow`).
-#[inline]
+/// `2^(e·log2(1 − A))` with short polynomials (relative error below 1e-9
+/// for `A ∈ [0, 1)` and `e ≤ 25`, far inside the 1e-5 budget against the
+/// reference, at a fraction of libm's `pow`).
+#[inline(always)]
 fn transmit(a: f64, e: f64) -> f64 {
     let x = 1.0 - a;
     if x <= 0.0 {
@@ -495,51 +593,52 @@ fn transmit(a: f64, e: f64) -> f64 {
     exp2(e * log2(x))
 }
 
-/// `log2(x)` for finite `x > 0`: `x = m·2^k`, `m ∈ [1, 2)`, and
-/// `ln m = 2·atanh(z)`, `z = (m − 1)/(m + 1) ∈ [0, ⅓]`, by its series.
-#[inline]
+/// `log2(x)` for finite `x > 0`: `x = m·2^k`, `m ∈ [√½, √2)`, and
+/// `ln m = 2·atanh(z)`, `z = (m − 1)/(m + 1)`, `|z| < 0.172`, by its series
+/// to `z¹¹`.
+#[inline(always)]
 fn log2(x: f64) -> f64 {
     let bits = x.to_bits();
-    let k = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let mut k = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    if m > std::f64::consts::SQRT_2 {
+        m *= 0.5;
+        k += 1;
+    }
     let z = (m - 1.0) / (m + 1.0);
     let z2 = z * z;
-    let s = z
-        * (2.0
-            + z2 * (2.0 / 3.0
-                + z2 * (2.0 / 5.0
-                    + z2 * (2.0 / 7.0
-                        + z2 * (2.0 / 9.0
-                            + z2 * (2.0 / 11.0 + z2 * (2.0 / 13.0 + z2 * (2.0 / 15.0))))))));
-    k as f64 + s * std::f64::consts::LOG2_E
+    let s = 2.0 / 11.0;
+    let s = s * z2 + 2.0 / 9.0;
+    let s = s * z2 + 2.0 / 7.0;
+    let s = s * z2 + 2.0 / 5.0;
+    let s = s * z2 + 2.0 / 3.0;
+    let s = s * z2 + 2.0;
+    k as f64 + z * s * std::f64::consts::LOG2_E
 }
 
-/// `2^y` for `y ≤ 0` (underflowing to 0 below −1022): `y = n + f`,
-/// `f ∈ [0, 1)`, `2^f = e^(f·ln 2)` by its Taylor series.
-#[inline]
+/// `2^y` for `y ≤ 0` (0 below −1022): `y = n + f`, `n` the nearest
+/// integer, `|f| ≤ ½`, `2^f = e^t`, `t = f·ln 2`, by its Taylor series to
+/// `t⁹`.
+#[inline(always)]
 fn exp2(y: f64) -> f64 {
     if y < -1022.0 {
         return 0.0;
     }
-    let n = y.floor();
+    // Round to nearest without a libm call: adding 1.5·2^52 pushes the
+    // fraction out of the mantissa.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let n = (y + MAGIC) - MAGIC;
     let t = (y - n) * std::f64::consts::LN_2;
-    let mut p = 1.0 / 479_001_600.0; // 1/12!
-    for d in [
-        39_916_800.0,
-        3_628_800.0,
-        362_880.0,
-        40_320.0,
-        5_040.0,
-        720.0,
-        120.0,
-        24.0,
-        6.0,
-        2.0,
-        1.0,
-        1.0,
-    ] {
-        p = p * t + 1.0 / d;
-    }
+    let p = 1.0 / 362_880.0;
+    let p = p * t + 1.0 / 40_320.0;
+    let p = p * t + 1.0 / 5_040.0;
+    let p = p * t + 1.0 / 720.0;
+    let p = p * t + 1.0 / 120.0;
+    let p = p * t + 1.0 / 24.0;
+    let p = p * t + 1.0 / 6.0;
+    let p = p * t + 0.5;
+    let p = p * t + 1.0;
+    let p = p * t + 1.0;
     p * f64::from_bits(((n as i64 + 1023) as u64) << 52)
 }
 
@@ -558,7 +657,7 @@ mod tests {
                 worst = worst.max((got - want).abs() / want.max(1e-300));
             }
         }
-        assert!(worst < 1e-7, "worst relative error {worst:e}");
+        assert!(worst < 1e-9, "worst relative error {worst:e}");
         assert_eq!(transmit(1.0, 2.0), 0.0);
     }
 }
