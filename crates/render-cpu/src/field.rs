@@ -64,26 +64,29 @@ impl<'a> Field<'a> {
     /// must lie in `[−1, n]` per axis (any owned sample does).
     #[inline(always)]
     pub fn sample_voxel(&self, x: [f64; 3]) -> f64 {
-        let mut i0 = [0usize; 3];
-        let mut i1 = [0usize; 3];
+        let stride = [1, self.dims[0], self.dims[0] * self.dims[1]];
+        let mut base = 0usize;
+        let mut step = [0usize; 3];
         let mut f = [0f64; 3];
         for a in 0..3 {
             // floor(x) for x ≥ −1 without a libm call.
             let fl = (x[a] + 1.0) as isize - 1;
             f[a] = x[a] - fl as f64;
             let last = self.global[a] as isize - 1;
-            i0[a] = (fl.clamp(0, last) as usize) - self.origin[a];
-            i1[a] = ((fl + 1).clamp(0, last) as usize) - self.origin[a];
+            let i0 = fl.clamp(0, last) as usize;
+            let i1 = (fl + 1).clamp(0, last) as usize;
+            base += (i0 - self.origin[a]) * stride[a];
+            step[a] = (i1 - i0) * stride[a];
         }
-        let (nx, nxy) = (self.dims[0], self.dims[0] * self.dims[1]);
-        let (y0, y1, z0, z1) = (nx * i0[1], nx * i1[1], nxy * i0[2], nxy * i1[2]);
-        let d = self.data;
-        let at = |x: usize, yz: usize| d[x + yz] as f64;
+        // One bounds check for all eight neighbours.
+        let cell = &self.data[base..=base + step[0] + step[1] + step[2]];
+        let at = |o: usize| cell[o] as f64;
+        let (sx, sy, sz) = (step[0], step[1], step[2]);
         let lerp = |a: f64, b: f64, t: f64| a + t * (b - a);
-        let c00 = lerp(at(i0[0], y0 + z0), at(i1[0], y0 + z0), f[0]);
-        let c10 = lerp(at(i0[0], y1 + z0), at(i1[0], y1 + z0), f[0]);
-        let c01 = lerp(at(i0[0], y0 + z1), at(i1[0], y0 + z1), f[0]);
-        let c11 = lerp(at(i0[0], y1 + z1), at(i1[0], y1 + z1), f[0]);
+        let c00 = lerp(at(0), at(sx), f[0]);
+        let c10 = lerp(at(sy), at(sx + sy), f[0]);
+        let c01 = lerp(at(sz), at(sx + sz), f[0]);
+        let c11 = lerp(at(sy + sz), at(sx + sy + sz), f[0]);
         lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2])
     }
 

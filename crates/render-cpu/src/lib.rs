@@ -13,6 +13,7 @@
 //! per-slice clipping to the slice polygon, precomputed rays, a merged
 //! classification table, skipping samples of zero opacity).
 
+mod ceiling;
 mod classify;
 mod field;
 mod light;
@@ -20,6 +21,7 @@ mod passes;
 pub mod reference;
 mod spans;
 
+pub use ceiling::trilinear_rate;
 pub use classify::Classifier;
 pub use field::{Field, MinMax, BRICK};
 pub use light::{scatter_sigma, LightBuffer};

@@ -239,7 +239,15 @@ impl<'a> Ctx<'a> {
     /// One row of the light pass, texels `x0..=x1`, sample of texel `i` at
     /// voxel index `base + i·step_i`; returns the samples evaluated.
     #[inline]
-    fn light_row(&self, row: &mut [f64], x0: usize, x1: usize, base: DVec3, step_i: DVec3, exponent: f64) -> u64 {
+    fn light_row(
+        &self,
+        row: &mut [f64],
+        x0: usize,
+        x1: usize,
+        base: DVec3,
+        step_i: DVec3,
+        exponent: f64,
+    ) -> u64 {
         #[cfg(target_arch = "x86_64")]
         if *HAS_AVX2 {
             // SAFETY: the CPU has AVX2 and FMA (checked at run time).
@@ -250,12 +258,28 @@ impl<'a> Ctx<'a> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn light_row_avx2(&self, row: &mut [f64], x0: usize, x1: usize, base: DVec3, step_i: DVec3, exponent: f64) -> u64 {
+    unsafe fn light_row_avx2(
+        &self,
+        row: &mut [f64],
+        x0: usize,
+        x1: usize,
+        base: DVec3,
+        step_i: DVec3,
+        exponent: f64,
+    ) -> u64 {
         self.light_row_body(row, x0, x1, base, step_i, exponent)
     }
 
     #[inline(always)]
-    fn light_row_body(&self, row: &mut [f64], x0: usize, x1: usize, base: DVec3, step_i: DVec3, exponent: f64) -> u64 {
+    fn light_row_body(
+        &self,
+        row: &mut [f64],
+        x0: usize,
+        x1: usize,
+        base: DVec3,
+        step_i: DVec3,
+        exponent: f64,
+    ) -> u64 {
         let mut n = 0;
         for (i, t) in row.iter_mut().enumerate().take(x1 + 1).skip(x0) {
             if *t < self.light_stop {
@@ -265,7 +289,9 @@ impl<'a> Ctx<'a> {
             if !self.owns_voxel(v) {
                 continue;
             }
-            let Some(d) = self.density_voxel(v) else { continue };
+            let Some(d) = self.density_voxel(v) else {
+                continue;
+            };
             n += 1;
             let a = self.cls.alpha(d);
             if a > 0.0 {
@@ -280,7 +306,15 @@ impl<'a> Ctx<'a> {
     /// alike), drawing slice plane `c` with light buffer `light`; returns
     /// the samples evaluated.
     #[inline]
-    fn eye_row(&self, row: &mut [[f64; 4]], rays: &[PixelRay], range: std::ops::RangeInclusive<usize>, c: f64, eye_h: f64, light: &LightBuffer) -> u64 {
+    fn eye_row(
+        &self,
+        row: &mut [[f64; 4]],
+        rays: &[PixelRay],
+        range: std::ops::RangeInclusive<usize>,
+        c: f64,
+        eye_h: f64,
+        light: &LightBuffer,
+    ) -> u64 {
         #[cfg(target_arch = "x86_64")]
         if *HAS_AVX2 {
             // SAFETY: the CPU has AVX2 and FMA (checked at run time).
@@ -291,12 +325,28 @@ impl<'a> Ctx<'a> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn eye_row_avx2(&self, row: &mut [[f64; 4]], rays: &[PixelRay], range: std::ops::RangeInclusive<usize>, c: f64, eye_h: f64, light: &LightBuffer) -> u64 {
+    unsafe fn eye_row_avx2(
+        &self,
+        row: &mut [[f64; 4]],
+        rays: &[PixelRay],
+        range: std::ops::RangeInclusive<usize>,
+        c: f64,
+        eye_h: f64,
+        light: &LightBuffer,
+    ) -> u64 {
         self.eye_row_body(row, rays, range, c, eye_h, light)
     }
 
     #[inline(always)]
-    fn eye_row_body(&self, row: &mut [[f64; 4]], rays: &[PixelRay], range: std::ops::RangeInclusive<usize>, c: f64, eye_h: f64, light: &LightBuffer) -> u64 {
+    fn eye_row_body(
+        &self,
+        row: &mut [[f64; 4]],
+        rays: &[PixelRay],
+        range: std::ops::RangeInclusive<usize>,
+        c: f64,
+        eye_h: f64,
+        light: &LightBuffer,
+    ) -> u64 {
         let plan = self.plan;
         let (ka, kd) = (self.shading.ambient, self.shading.diffuse);
         let mut n = 0;
@@ -315,7 +365,9 @@ impl<'a> Ctx<'a> {
             if !self.owns_voxel(v) {
                 continue;
             }
-            let Some(d) = self.density_voxel(v) else { continue };
+            let Some(d) = self.density_voxel(v) else {
+                continue;
+            };
             n += 1;
             let col = self.cls.rgba(d);
             let a = col[3];
@@ -547,7 +599,14 @@ pub fn render_pass(
                             return 0;
                         }
                         let range = (sx0 - rect.x)..=(sx1 - rect.x);
-                        n += ctx.eye_row(&mut row[..], &ry[base..base + rect.w], range, c, eye_h, lt);
+                        n += ctx.eye_row(
+                            &mut row[..],
+                            &ry[base..base + rect.w],
+                            range,
+                            c,
+                            eye_h,
+                            lt,
+                        );
                         n
                     })
                     .sum();

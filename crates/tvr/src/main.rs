@@ -64,6 +64,10 @@ enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Also measure this machine's trilinear-sampling ceiling (in cache
+        /// and from memory) and quote the renderer as a fraction of it.
+        #[arg(long)]
+        ceiling: bool,
         #[command(flatten)]
         flags: SceneFlags,
     },
@@ -224,8 +228,9 @@ fn run(cmd: Command) -> Result<()> {
             scene,
             frames,
             json,
+            ceiling,
             flags,
-        } => cmd_bench(&scene, frames, json, &flags),
+        } => cmd_bench(&scene, frames, json, ceiling, &flags),
         Command::Demo { output, flags } => cmd_demo(&output, &flags),
     }
 }
@@ -395,7 +400,13 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Result<()> {
+fn cmd_bench(
+    path: &Path,
+    frames: usize,
+    json: bool,
+    ceiling: bool,
+    flags: &SceneFlags,
+) -> Result<()> {
     if frames == 0 {
         return Err(FileError::usage("--frames must be at least 1"));
     }
@@ -430,6 +441,17 @@ fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Resu
     let sps = samples as f64 / total_s;
     let threads = rayon::current_num_threads();
     let [p1, p2, p3] = passes.map(|mut p| median(&mut p));
+    // Ceiling: 64³ f32 densities (1 MiB, in cache) and 400³ (256 MB, from
+    // memory), all threads, the median of 5 runs each.
+    let ceil = ceiling.then(|| {
+        let rate = |n: usize, per: usize| {
+            let mut v: Vec<f64> = (0..5)
+                .map(|_| tvr_render_cpu::trilinear_rate(n, per))
+                .collect();
+            median(&mut v)
+        };
+        (rate(64, 4_000_000), rate(400, 4_000_000))
+    });
     if json {
         let j = serde_json::json!({
             "scene": path.display().to_string(),
@@ -468,6 +490,16 @@ fn cmd_bench(path: &Path, frames: usize, json: bool, flags: &SceneFlags) -> Resu
         );
         println!("  {:.1} M samples/s", sps / 1e6);
         println!("  passes (median ms): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
+        if let Some((cache, mem)) = ceil {
+            println!(
+                "  ceiling (trilinear f32, {threads} threads): {:.1} M/s in cache, {:.1} M/s from memory; \
+                 renderer at {:.0} % / {:.0} % of it",
+                cache / 1e6,
+                mem / 1e6,
+                100.0 * sps / cache,
+                100.0 * sps / mem
+            );
+        }
     }
     Ok(())
 }

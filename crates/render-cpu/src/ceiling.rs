@@ -1,0 +1,84 @@
+//! This machine's ceiling for the renderer's inner work: trilinear samples
+//! per second from a density grid, taken the way the passes take them
+//! (oblique planes of samples, one plane after another, in voxel units),
+//! with the same sampler, voxel type (`f32` densities) and run-time choice
+//! of instruction set. The renderer's samples per second are quoted as a
+//! fraction of it.
+
+use crate::field::Field;
+use rayon::prelude::*;
+use std::time::Instant;
+use tvr_scene::DVec3;
+
+/// Trilinear samples per second, all threads together, from an `n³` grid,
+/// each thread taking `per_thread` samples.
+pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
+    let data: Vec<f32> = (0..n * n * n)
+        .map(|i| {
+            ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40) as f32 / (1u64 << 24) as f32
+        })
+        .collect();
+    let field = Field {
+        data: &data,
+        dims: [n; 3],
+        origin: [0; 3],
+        global: [n; 3],
+        minmax: None,
+    };
+    let threads = rayon::current_num_threads();
+    let t = Instant::now();
+    let sums: Vec<f64> = (0..threads)
+        .into_par_iter()
+        .map(|th| planes(&field, n, per_thread, th))
+        .collect();
+    let secs = t.elapsed().as_secs_f64();
+    std::hint::black_box(sums);
+    (threads * per_thread) as f64 / secs
+}
+
+fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        return unsafe { planes_avx2(field, n, count, thread) };
+    }
+    planes_body(field, n, count, thread)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn planes_avx2(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
+    planes_body(field, n, count, thread)
+}
+
+/// Samples on oblique planes across the grid, rows of `n` samples about
+/// 0.7 voxel apart, the plane moving by about a voxel each time.
+#[inline(always)]
+fn planes_body(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
+    let m = n as f64;
+    let di = DVec3::new(0.61, 0.13, 0.32);
+    let dj = DVec3::new(-0.12, 0.66, 0.21);
+    let dk = DVec3::new(-0.3, -0.25, 0.92);
+    let centre = DVec3::splat(0.5 * m - 0.5);
+    let mut sum = 0.0;
+    let mut done = 0;
+    let mut k = thread * 7;
+    while done < count {
+        let plane = centre + ((k % n) as f64 - 0.5 * m) * 0.5 * dk;
+        for j in 0..n {
+            let row = plane + (j as f64 - 0.5 * m) * 0.7 * dj - 0.35 * m * di;
+            for i in 0..n {
+                let v = row + i as f64 * 0.7 * di;
+                let x = [
+                    v.x.clamp(-0.5, m - 0.5),
+                    v.y.clamp(-0.5, m - 0.5),
+                    v.z.clamp(-0.5, m - 0.5),
+                ];
+                sum += field.sample_voxel(x);
+            }
+        }
+        done += n * n;
+        k += 1;
+    }
+    sum
+}
