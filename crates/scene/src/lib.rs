@@ -214,6 +214,9 @@ pub struct Loaded {
 
 /// File extensions that name a volume rather than a scene.
 fn is_volume_name(path: &Path) -> bool {
+    if path.to_str().is_some_and(|s| s.starts_with("synthetic:")) {
+        return true;
+    }
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
@@ -260,7 +263,7 @@ impl Scene {
     /// extension), or else the seed's 9-line config.
     pub fn load(path: &Path) -> Result<Scene> {
         if is_volume_name(path) {
-            if path.is_dir() {
+            if path.is_dir() && !path.starts_with("synthetic:") {
                 return Err(FileError::new(path, "is a directory, not a file"));
             }
             return Ok(Scene::for_volume(path));

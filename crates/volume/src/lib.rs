@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
 
 mod read;
+mod synthetic;
+pub use synthetic::synthetic;
 pub use read::{read_volume, read_volume_with, Format, ReadOptions, FORMATS};
 
 /// The stored type of one voxel.

@@ -82,6 +82,9 @@ pub fn read_volume(path: &Path) -> Result<Volume> {
 
 /// Reads any volume format we take, chosen by the file name, with options.
 pub fn read_volume_with(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    if let Some(dims) = crate::synthetic::parse_name(path) {
+        return crate::synthetic::synthetic(dims?, path);
+    }
     match Format::from_path(path) {
         Some(Format::Descriptor) => descriptor::read(path, opts),
         Some(Format::Nrrd) => nrrd::read(path, opts),
