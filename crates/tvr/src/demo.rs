@@ -2,8 +2,8 @@
 //! Kniss-style noise cloud around a dense torus) with built-in curves, so
 //! `tvr demo` needs no files at all.
 
-use tvr_transfer::{Curve, TransferFunction};
 use std::path::Path;
+use tvr_transfer::{Curve, TransferFunction};
 use tvr_volume::Volume;
 
 /// Edge length of the demo volume in voxels.

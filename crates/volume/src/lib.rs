@@ -9,8 +9,8 @@ pub use tvr_error::{FileError, Result};
 
 mod read;
 mod synthetic;
-pub use synthetic::synthetic;
 pub use read::{read_volume, read_volume_with, Format, ReadOptions, FORMATS};
+pub use synthetic::synthetic;
 
 /// The stored type of one voxel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -67,9 +67,7 @@ fn density(p: [f64; 3]) -> f64 {
     // A noise cloud, fading out toward a sphere of radius 0.9.
     let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
     let fall = (1.0 - r / 0.9).clamp(0.0, 1.0);
-    let cloud = (fbm(p.map(|c| c * 3.0 + 10.0)) * 1.6 - 0.45).clamp(0.0, 1.0)
-        * fall.sqrt()
-        * 0.6;
+    let cloud = (fbm(p.map(|c| c * 3.0 + 10.0)) * 1.6 - 0.45).clamp(0.0, 1.0) * fall.sqrt() * 0.6;
     torus.max(cloud)
 }
 
@@ -83,7 +81,8 @@ pub fn synthetic(dims: [usize; 3], name: &Path) -> Result<Volume> {
     for k in 0..d {
         for j in 0..h {
             for i in 0..w {
-                let p = [(i, w), (j, h), (k, d)].map(|(c, n)| (c as f64 + 0.5) / n as f64 * 2.0 - 1.0);
+                let p =
+                    [(i, w), (j, h), (k, d)].map(|(c, n)| (c as f64 + 0.5) / n as f64 * 2.0 - 1.0);
                 v.push((255.0 * density(p)).round() as u8);
             }
         }
