@@ -471,6 +471,13 @@ fn cmd_bench(
             "pass2_ms": p2,
             "pass3_ms": p3,
         });
+        let mut j = j;
+        if let Some((cache, mem)) = ceil {
+            j["ceiling_in_cache_samples_per_second"] = serde_json::json!(cache);
+            j["ceiling_in_memory_samples_per_second"] = serde_json::json!(mem);
+            j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / cache);
+            j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / mem);
+        }
         println!(
             "{}",
             serde_json::to_string_pretty(&j).expect("JSON of plain values")
