@@ -72,6 +72,9 @@ pub struct Region {
     pub hi: [f64; 3],
     /// Whether `hi` itself is owned (the last brick along an axis).
     pub hi_closed: [bool; 3],
+    /// The slices `[k0, k1)` it draws (a slab of `halfvecdiv`; all for the
+    /// whole volume and for bricks).
+    pub slices: (usize, usize),
 }
 
 impl Region {
@@ -81,7 +84,13 @@ impl Region {
             lo: [0.0; 3],
             hi: [1.0; 3],
             hi_closed: [true; 3],
+            slices: (0, usize::MAX),
         }
+    }
+
+    /// The slices of a plan with `n` slices this region draws.
+    pub fn slice_range(&self, n: usize) -> std::ops::Range<usize> {
+        self.slices.0.min(n)..self.slices.1.min(n)
     }
 
     /// Does the region own texture coordinate `u`?

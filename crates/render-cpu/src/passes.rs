@@ -501,7 +501,7 @@ pub fn light_pass(
 ) -> (LightBuffer, PassStats) {
     let ctx = Ctx::new(plan, field, tf, region, shading, opts);
     let mut light = LightBuffer::ones(plan.light.res);
-    for k in 0..plan.slices {
+    for k in region.slice_range(plan.slices) {
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if !poly.is_empty() {
@@ -554,7 +554,7 @@ pub fn render_pass(
         .collect();
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
-    for k in 0..plan.slices {
+    for k in region.slice_range(plan.slices) {
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if poly.is_empty() || rect.area() == 0 {
@@ -613,9 +613,10 @@ pub fn render_pass(
                 ctx.samples.fetch_add(count, Ordering::Relaxed);
             }
         }
-        // The last slice's light update would feed no later slice, and
-        // without k_d nothing reads the light buffer.
-        if k + 1 < plan.slices && shading.diffuse > 0.0 {
+        // The region's last light update would feed none of its slices (the
+        // light-only pass serves later regions), and without k_d nothing
+        // reads the light buffer.
+        if k + 1 < region.slice_range(plan.slices).end && shading.diffuse > 0.0 {
             ctx.light_slice(&mut light, k, c, &poly);
         }
     }
