@@ -34,6 +34,42 @@ impl Rect {
     pub fn area(&self) -> usize {
         self.w * self.h
     }
+
+    /// The part of the rectangle within rows `[y0, y1)`.
+    pub fn rows(&self, y0: usize, y1: usize) -> Rect {
+        let (a, b) = (self.y.max(y0), (self.y + self.h).min(y1));
+        if a >= b || self.w == 0 {
+            Rect { x: self.x, y: a.min(y1), w: 0, h: 0 }
+        } else {
+            Rect { x: self.x, y: a, w: self.w, h: b - a }
+        }
+    }
+
+    /// The smallest rectangle holding both (an empty one adds nothing).
+    pub fn union(&self, o: &Rect) -> Rect {
+        if o.area() == 0 {
+            return *self;
+        }
+        if self.area() == 0 {
+            return *o;
+        }
+        let (x0, y0) = (self.x.min(o.x), self.y.min(o.y));
+        let (x1, y1) = ((self.x + self.w).max(o.x + o.w), (self.y + self.h).max(o.y + o.h));
+        Rect { x: x0, y: y0, w: x1 - x0, h: y1 - y0 }
+    }
+}
+
+impl Framelet {
+    /// The part of the framelet within rows `[y0, y1)`.
+    pub fn rows(&self, y0: usize, y1: usize) -> Framelet {
+        let r = self.rect.rows(y0, y1);
+        let mut pixels = Vec::with_capacity(r.area());
+        for y in r.y..r.y + r.h {
+            let start = (y - self.rect.y) * self.rect.w;
+            pixels.extend_from_slice(&self.pixels[start..start + self.rect.w]);
+        }
+        Framelet { rect: r, pixels }
+    }
 }
 
 /// A rank's partial image: premultiplied RGBA over the screen rectangle its
@@ -70,6 +106,27 @@ impl Image {
     /// Pixel `(x, y)`.
     pub fn get(&self, x: usize, y: usize) -> Rgba {
         self.pixels[y * self.width + x]
+    }
+
+    /// The pixels of `r` as a framelet.
+    pub fn framelet(&self, r: Rect) -> Framelet {
+        let mut pixels = Vec::with_capacity(r.area());
+        for y in r.y..r.y + r.h {
+            let start = y * self.width + r.x;
+            pixels.extend_from_slice(&self.pixels[start..start + r.w]);
+        }
+        Framelet { rect: r, pixels }
+    }
+
+    /// Puts `f` over what the image holds: `self = f over self`.
+    pub fn over_framelet_above(&mut self, f: &Framelet) {
+        for row in 0..f.rect.h {
+            let dst = (f.rect.y + row) * self.width + f.rect.x;
+            let src = row * f.rect.w;
+            for i in 0..f.rect.w {
+                self.pixels[dst + i] = over(f.pixels[src + i], self.pixels[dst + i]);
+            }
+        }
     }
 
     /// Puts `f` under what the image holds: `self = self over f`.
