@@ -10,8 +10,14 @@
 //! 3. Pass 3: framelets composited with *over* in eye order; rank 0 gets the
 //!    frame.
 
+mod layout;
+#[cfg(feature = "mpi")]
+mod mpi_comm;
+#[cfg(feature = "mpi")]
+pub use mpi_comm::MpiComm;
+pub use layout::{auto_decomposition, Layout, Split};
 use std::time::Instant;
-use tvr_composite::{Comm, Image};
+use tvr_composite::{composite, exscan_multiply, Comm, Compositor, Image};
 use tvr_render_cpu::{light_pass, render_pass, Field, LightBuffer, Options, Region, Shading};
 use tvr_slicing::Plan;
 use tvr_transfer::TransferFunction;
@@ -19,6 +25,8 @@ use tvr_transfer::TransferFunction;
 /// Per-frame counters of one rank, as IceT keeps them.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FrameStats {
+    /// Bytes this rank sent during the frame.
+    pub bytes_sent: u64,
     /// Milliseconds in pass 1 (light-only pass and the scan).
     pub pass1_ms: f64,
     /// Milliseconds in pass 2 (rendering the region).
@@ -38,6 +46,8 @@ pub struct Part<'a> {
     pub region: Region,
     /// What the passes may skip.
     pub options: Options,
+    /// How pass 3 composites.
+    pub compositor: Compositor,
 }
 
 /// Renders one frame on every rank of `comm`; rank 0 gets the image.
@@ -65,7 +75,8 @@ pub fn render_frame(
         stats.samples += s.samples;
         light.to_f32()
     };
-    comm.exscan_multiply(&mut map, light_order);
+    comm.take_bytes_sent();
+    exscan_multiply(comm, &mut map, light_order);
     let initial = LightBuffer::from_f32(res, &map);
     stats.pass1_ms = t0.elapsed().as_secs_f64() * 1e3;
 
@@ -83,8 +94,16 @@ pub fn render_frame(
     stats.pass2_ms = t1.elapsed().as_secs_f64() * 1e3;
 
     let t2 = Instant::now();
-    let image = comm.composite_over(framelet, eye_order, plan.camera.width, plan.camera.height);
+    let image = composite(
+        comm,
+        part.compositor,
+        framelet,
+        eye_order,
+        plan.camera.width,
+        plan.camera.height,
+    );
     stats.pass3_ms = t2.elapsed().as_secs_f64() * 1e3;
+    stats.bytes_sent = comm.take_bytes_sent();
     (image, stats)
 }
 
@@ -125,6 +144,7 @@ mod tests {
             field: Field::whole(&vol),
             region: Region::whole(),
             options: Options::EXACT,
+            compositor: Compositor::Direct,
         };
         let (img, stats) =
             render_frame(&LocalComm, &plan, &tf, Shading::default(), part, &[0], &[0]);

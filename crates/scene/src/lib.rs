@@ -393,7 +393,19 @@ impl Scene {
     /// Classifies an already-read volume under this scene's settings.
     pub fn classify(&self, volume: &Volume) -> Result<Loaded> {
         let densities = volume.densities(self.range)?;
-        let transfer = match &self.transfer {
+        let transfer = self.transfer_function(|| density_histogram(&densities.data))?;
+        Ok(Loaded {
+            size: volume.normalised_size(),
+            transfer,
+            slices: self.slice_count(volume.dims),
+            densities,
+        })
+    }
+
+    /// The transfer function: the scene's curves, or the automatic one from
+    /// the 256-bin density histogram `hist` gives (called only then).
+    pub fn transfer_function(&self, hist: impl FnOnce() -> Vec<u64>) -> Result<TransferFunction> {
+        Ok(match &self.transfer {
             TransferSource::Files(files) => {
                 let mut curves = Vec::with_capacity(4);
                 for (i, f) in files.iter().enumerate() {
@@ -404,26 +416,28 @@ impl Scene {
                 }
             }
             TransferSource::Inline(tf) => tf.clone(),
-            TransferSource::Auto => {
-                let mut hist = vec![0u64; 256];
-                for &d in &densities.data {
-                    hist[((d * 256.0) as usize).min(255)] += 1;
-                }
-                TransferFunction::automatic(&hist)
-            }
-        };
-        let max_n = volume.dims.iter().copied().max().unwrap_or(1);
-        let slices = self
-            .render
-            .slices
-            .unwrap_or_else(|| (1.5 * max_n as f64).ceil() as usize);
-        Ok(Loaded {
-            densities,
-            size: volume.normalised_size(),
-            transfer,
-            slices,
+            TransferSource::Auto => TransferFunction::automatic(&hist()),
         })
     }
+
+    /// The slice count in force for a volume of `dims` voxels: the scene's,
+    /// else `⌈1.5·max(n)⌉`.
+    pub fn slice_count(&self, dims: [usize; 3]) -> usize {
+        let max_n = dims.iter().copied().max().unwrap_or(1);
+        self.render
+            .slices
+            .unwrap_or_else(|| (1.5 * max_n as f64).ceil() as usize)
+    }
+}
+
+/// The 256-bin histogram over `[0, 1]` of densities, the automatic transfer
+/// function's input.
+pub fn density_histogram(d: &[f32]) -> Vec<u64> {
+    let mut hist = vec![0u64; 256];
+    for &v in d {
+        hist[((v * 256.0) as usize).min(255)] += 1;
+    }
+    hist
 }
 
 #[cfg(test)]

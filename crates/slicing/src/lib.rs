@@ -203,6 +203,28 @@ impl Plan {
     }
 }
 
+/// The area of a convex polygon given by its vertices in any order, lying
+/// in a plane with unit normal `h`.
+pub fn polygon_area(points: &[DVec3], h: DVec3) -> f64 {
+    if points.len() < 3 {
+        return 0.0;
+    }
+    let c = points.iter().fold(DVec3::ZERO, |a, &p| a + p) / points.len() as f64;
+    let ax = (points[0] - c).normalize_or_zero();
+    let ay = h.cross(ax);
+    let mut ang: Vec<(f64, DVec3)> = points
+        .iter()
+        .map(|&p| ((p - c).dot(ay).atan2((p - c).dot(ax)), p))
+        .collect();
+    ang.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut area = 0.0;
+    for i in 0..ang.len() {
+        let (a, b) = (ang[i].1 - c, ang[(i + 1) % ang.len()].1 - c);
+        area += 0.5 * a.cross(b).dot(h);
+    }
+    area.abs()
+}
+
 /// The vertices where the plane `x·h = c` cuts the box `[lo, hi]` (no
 /// particular order; empty when it misses).
 pub fn box_slice_polygon(lo: DVec3, hi: DVec3, h: DVec3, c: f64) -> Vec<DVec3> {
@@ -287,6 +309,17 @@ mod tests {
             let (s, t) = f.coords(f.texel_centre(3, 7));
             assert!((s - 3.0).abs() < 1e-9 && (t - 7.0).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn polygon_area_of_a_box_section() {
+        // The plane z = 0 cuts the unit cube in a unit square.
+        let p = box_slice_polygon(DVec3::splat(-0.5), DVec3::splat(0.5), DVec3::Z, 0.0);
+        assert!((polygon_area(&p, DVec3::Z) - 1.0).abs() < 1e-12);
+        // A diagonal plane through the centre: a rectangle 1 × √2.
+        let h = DVec3::new(1.0, 0.0, 1.0).normalize();
+        let p = box_slice_polygon(DVec3::splat(-0.5), DVec3::splat(0.5), h, 0.0);
+        assert!((polygon_area(&p, h) - 2f64.sqrt()).abs() < 1e-12);
     }
 
     #[test]

@@ -266,6 +266,7 @@ fn frame(scene: &Scene, data: &Loaded, minmax: &MinMax) -> (Image, FrameStats) {
         field: Field::whole(&data.densities).with_minmax(minmax),
         region: Region::whole(),
         options: Options::default(),
+        compositor: tvr_composite::Compositor::Direct,
     };
     let (img, stats) = render_frame(
         &LocalComm,
