@@ -38,7 +38,12 @@ pub(crate) fn composite(
 }
 
 /// Every rank's finished `active` part of `img` to rank 0.
-pub(crate) fn gather_rows(comm: &dyn Comm, img: Image, active: Rect, height: usize) -> Option<Image> {
+pub(crate) fn gather_rows(
+    comm: &dyn Comm,
+    img: Image,
+    active: Rect,
+    height: usize,
+) -> Option<Image> {
     let _ = height;
     let part = img.framelet(active);
     if comm.rank() != 0 {

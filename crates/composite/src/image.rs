@@ -39,9 +39,19 @@ impl Rect {
     pub fn rows(&self, y0: usize, y1: usize) -> Rect {
         let (a, b) = (self.y.max(y0), (self.y + self.h).min(y1));
         if a >= b || self.w == 0 {
-            Rect { x: self.x, y: a.min(y1), w: 0, h: 0 }
+            Rect {
+                x: self.x,
+                y: a.min(y1),
+                w: 0,
+                h: 0,
+            }
         } else {
-            Rect { x: self.x, y: a, w: self.w, h: b - a }
+            Rect {
+                x: self.x,
+                y: a,
+                w: self.w,
+                h: b - a,
+            }
         }
     }
 
@@ -54,8 +64,16 @@ impl Rect {
             return *o;
         }
         let (x0, y0) = (self.x.min(o.x), self.y.min(o.y));
-        let (x1, y1) = ((self.x + self.w).max(o.x + o.w), (self.y + self.h).max(o.y + o.h));
-        Rect { x: x0, y: y0, w: x1 - x0, h: y1 - y0 }
+        let (x1, y1) = (
+            (self.x + self.w).max(o.x + o.w),
+            (self.y + self.h).max(o.y + o.h),
+        );
+        Rect {
+            x: x0,
+            y: y0,
+            w: x1 - x0,
+            h: y1 - y0,
+        }
     }
 }
 

@@ -63,7 +63,9 @@ impl Compositor {
             "direct" => Ok(Compositor::Direct),
             "radixk" | "radix-k" | "binaryswap" => Ok(Compositor::RadixK),
             "reduce" => Ok(Compositor::Reduce),
-            w => Err(format!("expected `direct`, `radixk` or `reduce`, found `{w}`")),
+            w => Err(format!(
+                "expected `direct`, `radixk` or `reduce`, found `{w}`"
+            )),
         }
     }
 }
@@ -104,7 +106,10 @@ pub(crate) fn pack(f: &Framelet) -> Vec<f32> {
 /// The inverse of [`pack`].
 pub(crate) fn unpack(v: &[f32]) -> Framelet {
     let [x, y, w, h] = [v[0], v[1], v[2], v[3]].map(|c| c as usize);
-    let pixels = v[4..].chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
+    let pixels = v[4..]
+        .chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect();
     Framelet {
         rect: Rect { x, y, w, h },
         pixels,
@@ -155,7 +160,10 @@ impl Comm for LocalComm {
 /// order: each rank waits for the product of those before it.
 pub fn exscan_multiply(comm: &dyn Comm, map: &mut [f32], light_order: &[usize]) {
     let me = comm.rank();
-    let pos = light_order.iter().position(|&r| r == me).expect("rank in light order");
+    let pos = light_order
+        .iter()
+        .position(|&r| r == me)
+        .expect("rank in light order");
     let product = if pos == 0 {
         vec![1.0; map.len()]
     } else {
@@ -175,7 +183,12 @@ mod tests {
     #[test]
     fn local_comm_composites_its_framelet() {
         let f = Framelet {
-            rect: Rect { x: 1, y: 0, w: 1, h: 2 },
+            rect: Rect {
+                x: 1,
+                y: 0,
+                w: 1,
+                h: 2,
+            },
             pixels: vec![[0.1, 0.2, 0.3, 0.5], [0.0, 0.0, 0.0, 0.25]],
         };
         let img = composite(&LocalComm, Compositor::Direct, f.clone(), &[0], 3, 2).unwrap();

@@ -18,6 +18,9 @@ pub(crate) fn composite(
     Some(Image {
         width,
         height,
-        pixels: out.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+        pixels: out
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect(),
     })
 }

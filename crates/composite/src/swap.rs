@@ -18,7 +18,10 @@ pub(crate) fn composite(
 ) -> Option<Image> {
     let n = comm.size();
     let me = comm.rank();
-    let pos = eye_order.iter().position(|&r| r == me).expect("rank in eye order");
+    let pos = eye_order
+        .iter()
+        .position(|&r| r == me)
+        .expect("rank in eye order");
     let p = 1usize << (usize::BITS - 1 - n.leading_zeros());
     let extra = n - p;
     let mut img = Image::transparent(width, height);
@@ -39,13 +42,23 @@ pub(crate) fn composite(
         pos - extra
     };
     // The swapping ranks by their index, in eye order.
-    let swapper = |q: usize| if q < extra { eye_order[2 * q] } else { eye_order[q + extra] };
+    let swapper = |q: usize| {
+        if q < extra {
+            eye_order[2 * q]
+        } else {
+            eye_order[q + extra]
+        }
+    };
     let (mut y0, mut y1) = (0usize, height);
     let mut bit = 1;
     while bit < p {
         let partner = index ^ bit;
         let mid = (y0 + y1) / 2;
-        let (keep, give) = if index & bit == 0 { ((y0, mid), (mid, y1)) } else { ((mid, y1), (y0, mid)) };
+        let (keep, give) = if index & bit == 0 {
+            ((y0, mid), (mid, y1))
+        } else {
+            ((mid, y1), (y0, mid))
+        };
         let out = img.framelet(active.rows(give.0, give.1));
         let got = unpack(&comm.send_recv(&pack(&out), swapper(partner), swapper(partner)));
         if partner < index {

@@ -23,8 +23,10 @@ pub struct ThreadComm {
 impl ThreadComm {
     /// `n` connected ranks; move each to its own thread.
     pub fn group(n: usize) -> Vec<ThreadComm> {
-        let mut tx: Vec<Vec<Option<Sender<Msg>>>> = (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
-        let mut rx: Vec<Vec<Option<Receiver<Msg>>>> = (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
+        let mut tx: Vec<Vec<Option<Sender<Msg>>>> =
+            (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
+        let mut rx: Vec<Vec<Option<Receiver<Msg>>>> =
+            (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
         for a in 0..n {
             for b in 0..n {
                 let (s, r) = channel();
@@ -115,9 +117,11 @@ impl Comm for ThreadComm {
         for r in 0..self.size() {
             self.put(r, Msg::F64(vec![lo, hi]));
         }
-        (0..self.size()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| match self.get(r) {
-            Msg::F64(v) => (a.min(v[0]), b.max(v[1])),
-            _ => panic!("message of another type"),
+        (0..self.size()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
+            match self.get(r) {
+                Msg::F64(v) => (a.min(v[0]), b.max(v[1])),
+                _ => panic!("message of another type"),
+            }
         })
     }
     fn all_sum(&self, v: &mut [u64]) {
@@ -161,7 +165,12 @@ mod tests {
     fn framelets(n: usize) -> Vec<Framelet> {
         (0..n)
             .map(|r| {
-                let rect = Rect { x: r % 3, y: (2 * r) % 5, w: 6 + r % 4, h: 5 + r % 3 };
+                let rect = Rect {
+                    x: r % 3,
+                    y: (2 * r) % 5,
+                    w: 6 + r % 4,
+                    h: 5 + r % 3,
+                };
                 let pixels = (0..rect.area())
                     .map(|i| {
                         let a = 0.1 + 0.8 * (((i * 7 + r * 13) % 17) as f32 / 17.0);
@@ -202,7 +211,9 @@ mod tests {
                             s.spawn(move || composite(&c, algo, fr, &ord, 13, 11))
                         })
                         .collect();
-                    hs.into_iter().map(|h| h.join().unwrap()).collect::<Vec<_>>()
+                    hs.into_iter()
+                        .map(|h| h.join().unwrap())
+                        .collect::<Vec<_>>()
                 });
                 let img = got[0].as_ref().expect("rank 0 gets the frame");
                 assert!(got[1..].iter().all(Option::is_none));
@@ -230,7 +241,9 @@ mod tests {
                     })
                 })
                 .collect();
-            hs.into_iter().map(|h| h.join().unwrap()).collect::<Vec<_>>()
+            hs.into_iter()
+                .map(|h| h.join().unwrap())
+                .collect::<Vec<_>>()
         });
         let v = |r: usize| 0.5 + 0.1 * r as f32;
         assert_eq!(got[2], 1.0);

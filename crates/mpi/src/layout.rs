@@ -4,7 +4,10 @@
 
 use tvr_render_cpu::Region;
 use tvr_scene::Decomposition;
-use tvr_slicing::{balanced_ranges, box_slice_polygon, brick_grid, eye_order, light_order, polygon_area, Brick, Plan};
+use tvr_slicing::{
+    balanced_ranges, box_slice_polygon, brick_grid, eye_order, light_order, polygon_area, Brick,
+    Plan,
+};
 
 /// How the ranks share a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,7 +53,12 @@ pub fn auto_decomposition(ranks: usize, dims: [usize; 3]) -> Decomposition {
 impl Layout {
     /// The layout for `decomposition` (`auto` resolved by
     /// [`auto_decomposition`]) over `ranks` ranks.
-    pub fn new(decomposition: Decomposition, ranks: usize, dims: [usize; 3], size: [f64; 3]) -> Layout {
+    pub fn new(
+        decomposition: Decomposition,
+        ranks: usize,
+        dims: [usize; 3],
+        size: [f64; 3],
+    ) -> Layout {
         let d = match decomposition {
             Decomposition::Auto => auto_decomposition(ranks, dims),
             d => d,
@@ -104,7 +112,12 @@ impl Layout {
                 // light texels grow with it).
                 let half = 0.5 * plan.size;
                 let weights: Vec<f64> = (0..plan.slices)
-                    .map(|k| polygon_area(&box_slice_polygon(-half, half, plan.h, plan.plane(k)), plan.h))
+                    .map(|k| {
+                        polygon_area(
+                            &box_slice_polygon(-half, half, plan.h, plan.plane(k)),
+                            plan.h,
+                        )
+                    })
                     .collect();
                 let ranges = balanced_ranges(&weights, self.ranks);
                 let region = Region {

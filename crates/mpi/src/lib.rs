@@ -13,9 +13,9 @@
 mod layout;
 #[cfg(feature = "mpi")]
 mod mpi_comm;
+pub use layout::{auto_decomposition, Layout, Split};
 #[cfg(feature = "mpi")]
 pub use mpi_comm::MpiComm;
-pub use layout::{auto_decomposition, Layout, Split};
 use std::time::Instant;
 use tvr_composite::{composite, exscan_multiply, Comm, Compositor, Image};
 use tvr_render_cpu::{light_pass, render_pass, Field, LightBuffer, Options, Region, Shading};

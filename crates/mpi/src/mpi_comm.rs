@@ -77,7 +77,11 @@ impl Comm for MpiComm {
             for (r, data) in outgoing.iter().enumerate() {
                 if r != me {
                     self.count(data.len());
-                    requests.push(self.world.process_at_rank(r as i32).immediate_send(scope, &data[..]));
+                    requests.push(
+                        self.world
+                            .process_at_rank(r as i32)
+                            .immediate_send(scope, &data[..]),
+                    );
                 }
             }
             for (r, slot) in incoming.iter_mut().enumerate() {
@@ -99,14 +103,24 @@ impl Comm for MpiComm {
     }
 
     fn recv(&self, from: usize) -> Vec<f32> {
-        self.world.process_at_rank(from as i32).receive_vec::<f32>().0
+        self.world
+            .process_at_rank(from as i32)
+            .receive_vec::<f32>()
+            .0
     }
 
     fn send_recv(&self, data: &[f32], to: usize, from: usize) -> Vec<f32> {
         self.count(data.len());
         mpi::request::scope(|scope| {
-            let q = self.world.process_at_rank(to as i32).immediate_send(scope, data);
-            let got = self.world.process_at_rank(from as i32).receive_vec::<f32>().0;
+            let q = self
+                .world
+                .process_at_rank(to as i32)
+                .immediate_send(scope, data);
+            let got = self
+                .world
+                .process_at_rank(from as i32)
+                .receive_vec::<f32>()
+                .0;
             q.wait();
             got
         })
@@ -114,14 +128,20 @@ impl Comm for MpiComm {
 
     fn reduce_over(&self, frame: Vec<f32>, eye_order: &[usize]) -> Option<Vec<f32>> {
         let me = self.rank();
-        let key = eye_order.iter().position(|&r| r == me).expect("rank in eye order");
+        let key = eye_order
+            .iter()
+            .position(|&r| r == me)
+            .expect("rank in eye order");
         let ordered = self
             .world
             .split_by_color_with_key(Color::with_value(0), key as i32)
             .expect("every rank is in the ordered communicator");
         // World rank 0 gets the result; in the ordered communicator it is
         // at its position in the eye order.
-        let root = eye_order.iter().position(|&r| r == 0).expect("rank 0 in eye order") as i32;
+        let root = eye_order
+            .iter()
+            .position(|&r| r == 0)
+            .expect("rank 0 in eye order") as i32;
         let pixel = UserDatatype::contiguous(4, &f32::equivalent_datatype());
         let count = (frame.len() / 4) as i32;
         // SAFETY: `over_op` reads and writes `len` whole pixels.
@@ -132,8 +152,11 @@ impl Comm for MpiComm {
         if me == 0 {
             let mut out = vec![0.0f32; frame.len()];
             {
-                let mut recv = unsafe { MutView::with_count_and_datatype(&mut out[..], count, &pixel) };
-                ordered.process_at_rank(root).reduce_into_root(&send, &mut recv, &op);
+                let mut recv =
+                    unsafe { MutView::with_count_and_datatype(&mut out[..], count, &pixel) };
+                ordered
+                    .process_at_rank(root)
+                    .reduce_into_root(&send, &mut recv, &op);
             }
             Some(out)
         } else {
@@ -144,14 +167,17 @@ impl Comm for MpiComm {
 
     fn all_min_max(&self, lo: f64, hi: f64) -> (f64, f64) {
         let (mut a, mut b) = (0.0f64, 0.0f64);
-        self.world.all_reduce_into(&lo, &mut a, SystemOperation::min());
-        self.world.all_reduce_into(&hi, &mut b, SystemOperation::max());
+        self.world
+            .all_reduce_into(&lo, &mut a, SystemOperation::min());
+        self.world
+            .all_reduce_into(&hi, &mut b, SystemOperation::max());
         (a, b)
     }
 
     fn all_sum(&self, v: &mut [u64]) {
         let mine = v.to_vec();
-        self.world.all_reduce_into(&mine[..], v, SystemOperation::sum());
+        self.world
+            .all_reduce_into(&mine[..], v, SystemOperation::sum());
     }
 
     fn gather(&self, v: &[f64]) -> Option<Vec<Vec<f64>>> {

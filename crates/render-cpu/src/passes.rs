@@ -45,10 +45,10 @@ impl Options {
 }
 
 /// A pixel stops once all it could still gain is below this (per channel).
-pub const EYE_EPSILON: f64 = 2e-5;
+pub const EYE_EPSILON: f64 = 4e-6;
 /// A texel stops once its transmittance (times `k_d`) is below this; what
 /// it could still lose changes a pixel by at most as much.
-pub const LIGHT_EPSILON: f64 = 2e-5;
+pub const LIGHT_EPSILON: f64 = 4e-6;
 
 /// Counters of one pass.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -125,7 +125,10 @@ pub fn eye_order(grid: [usize; 3], dims: [usize; 3], size: DVec3, eye: DVec3) ->
         // The cell whose voxel range holds x (cells are cut at ⌊b·n/p⌋).
         let mut c = 0.0;
         for b in 0..grid[a] {
-            let (lo, hi) = (cut(b, dims[a], grid[a]) as f64, cut(b + 1, dims[a], grid[a]) as f64);
+            let (lo, hi) = (
+                cut(b, dims[a], grid[a]) as f64,
+                cut(b + 1, dims[a], grid[a]) as f64,
+            );
             if x >= hi {
                 c = b as f64 + 1.0;
             } else if x >= lo {

@@ -1,20 +1,11 @@
-//! The demo's embedded default: the synthetic volume (made in code: a
+//! The demo's embedded default (its volume is `synthetic:128x128x128`): the synthetic volume (made in code: a
 //! Kniss-style noise cloud around a dense torus) with built-in curves, so
 //! `tvr demo` needs no files at all.
 
-use std::path::Path;
 use tvr_transfer::{Curve, TransferFunction};
-use tvr_volume::Volume;
 
 /// Edge length of the demo volume in voxels.
 pub const DEMO_SIZE: usize = 128;
-
-/// The demo volume: the synthetic volume at 128³, unsigned 8-bit, so
-/// density = value / 255.
-pub fn demo_volume() -> Volume {
-    tvr_volume::synthetic([DEMO_SIZE; 3], Path::new("<demo volume>"))
-        .expect("the demo volume fits in memory")
-}
 
 /// Built-in curves: a bluish translucent cloud, an opaque warm torus.
 pub fn demo_transfer() -> TransferFunction {

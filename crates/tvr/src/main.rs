@@ -4,21 +4,18 @@
 
 mod demo;
 mod output;
+mod ranks;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use ranks::World;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tvr_composite::{Image, LocalComm};
+use tvr_composite::{Comm, Compositor};
 use tvr_error::{FileError, Result};
-use tvr_mpi::{render_frame, FrameStats, Part};
-use tvr_render_cpu::{Field, MinMax, Options, Region, Shading};
-use tvr_scene::{
-    DVec3, Decomposition, LightDir, Loaded, Overrides, Scene, TransferSource, MAX_ELEVATION,
-};
-use tvr_slicing::Plan;
+use tvr_scene::{DVec3, Decomposition, LightDir, Overrides, Scene, TransferSource, MAX_ELEVATION};
 
 #[derive(Parser)]
 #[command(
@@ -114,7 +111,7 @@ fn decomposition(s: &str) -> std::result::Result<Decomposition, String> {
 }
 
 /// The settings every rendering command takes; they override the scene file.
-#[derive(Args, Clone, Default)]
+#[derive(Args, Clone)]
 struct SceneFlags {
     /// Image width in pixels [default: 512].
     #[arg(long)]
@@ -167,6 +164,9 @@ struct SceneFlags {
     /// objdiv, halfvecdiv or auto (for distributed runs) [default: the config's, else objdiv].
     #[arg(long, value_parser = decomposition)]
     decomposition: Option<Decomposition>,
+    /// Pass-3 compositing over ranks: direct, radixk or reduce [default: direct].
+    #[arg(long, value_parser = Compositor::parse, default_value = "direct")]
+    compositor: Compositor,
 }
 
 impl SceneFlags {
@@ -206,8 +206,15 @@ impl SceneFlags {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli.command) {
+    let world = World::new();
+    let comm = world.comm();
+    match run(cli.command, comm) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if comm.size() > 1 => {
+            // One rank's failure ends the whole job, naming the rank.
+            eprintln!("tvr: rank {} of {}: error: {e}", comm.rank(), comm.size());
+            world.fail()
+        }
         Err(e) => {
             eprintln!("tvr: error: {e}");
             ExitCode::FAILURE
@@ -215,23 +222,24 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cmd: Command) -> Result<()> {
+fn run(cmd: Command, comm: &dyn Comm) -> Result<()> {
     match cmd {
         Command::Render {
             scene,
             output,
             orbit,
             flags,
-        } => cmd_render(&scene, &output, orbit, &flags),
-        Command::Info { volume, json } => cmd_info(&volume, json),
+        } => cmd_render(&scene, &output, orbit, &flags, comm),
+        Command::Info { volume, json } if comm.rank() == 0 => cmd_info(&volume, json),
+        Command::Info { .. } => Ok(()),
         Command::Bench {
             scene,
             frames,
             json,
             ceiling,
             flags,
-        } => cmd_bench(&scene, frames, json, ceiling, &flags),
-        Command::Demo { output, flags } => cmd_demo(&output, &flags),
+        } => cmd_bench(&scene, frames, json, ceiling, &flags, comm),
+        Command::Demo { output, flags } => cmd_demo(&output, &flags, comm),
     }
 }
 
@@ -252,39 +260,6 @@ fn set_threads(scene: &Scene) {
     }
 }
 
-/// One frame of `scene` at its camera: the distributed frame with one rank.
-fn frame(scene: &Scene, data: &Loaded, minmax: &MinMax) -> (Image, FrameStats) {
-    let plan = Plan::new(
-        &scene.camera,
-        scene.light.world_dir(&scene.camera),
-        data.size,
-        data.densities.dims,
-        data.slices,
-        scene.render.shadow_res,
-    );
-    let part = Part {
-        field: Field::whole(&data.densities).with_minmax(minmax),
-        region: Region::whole(),
-        options: Options::default(),
-        compositor: tvr_composite::Compositor::Direct,
-    };
-    let (img, stats) = render_frame(
-        &LocalComm,
-        &plan,
-        &data.transfer,
-        Shading::from(&scene.light),
-        part,
-        &[0],
-        &[0],
-    );
-    (img.expect("rank 0 receives the frame"), stats)
-}
-
-/// The min/max brick grid for empty-space skipping, once per volume.
-fn minmax_of(data: &Loaded) -> MinMax {
-    MinMax::new(&Field::whole(&data.densities))
-}
-
 fn progress(len: usize, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(len as u64);
     if std::io::stderr().is_terminal() {
@@ -299,39 +274,54 @@ fn progress(len: usize, what: &str) -> ProgressBar {
     bar
 }
 
-fn cmd_render(path: &Path, output: &Path, orbit: Option<usize>, flags: &SceneFlags) -> Result<()> {
+fn cmd_render(
+    path: &Path,
+    output: &Path,
+    orbit: Option<usize>,
+    flags: &SceneFlags,
+    comm: &dyn Comm,
+) -> Result<()> {
     let scene = load_scene(path, flags)?;
+    let root = comm.rank() == 0;
     match orbit {
         None => {
-            output::check_writable(output)?;
+            if root {
+                output::check_writable(output)?;
+            }
             set_threads(&scene);
-            let data = scene.load_data()?;
-            let (img, _) = frame(&scene, &data, &minmax_of(&data));
-            output::write_image(output, &img, scene.render.background)
+            let data = ranks::prepare(&scene, comm)?;
+            if let (Some(img), _) = ranks::frame(&scene, &data, comm, flags.compositor) {
+                output::write_image(output, &img, scene.render.background)?;
+            }
+            Ok(())
         }
         Some(0) => Err(FileError::usage("--orbit must be at least 1")),
         Some(n) => {
-            if output.exists() && !output.is_dir() {
+            if root && output.exists() && !output.is_dir() {
                 return Err(FileError::new(
                     output,
                     "--orbit writes into a folder; this is a file",
                 ));
             }
             set_threads(&scene);
-            let data = scene.load_data()?;
-            std::fs::create_dir_all(output).map_err(|e| FileError::io(output, &e))?;
-            let minmax = minmax_of(&data);
-            let bar = progress(n, "orbit");
+            let data = ranks::prepare(&scene, comm)?;
+            if root {
+                std::fs::create_dir_all(output).map_err(|e| FileError::io(output, &e))?;
+            }
+            let bar = progress(if root { n } else { 0 }, "orbit");
             let mut s = scene.clone();
             for i in 0..n {
                 s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / n as f64;
-                let (img, _) = frame(&s, &data, &minmax);
-                let file = output.join(format!("frame_{i:04}.png"));
-                output::write_image(&file, &img, scene.render.background)?;
+                if let (Some(img), _) = ranks::frame(&s, &data, comm, flags.compositor) {
+                    let file = output.join(format!("frame_{i:04}.png"));
+                    output::write_image(&file, &img, scene.render.background)?;
+                }
                 bar.inc(1);
             }
             bar.finish_and_clear();
-            println!("wrote {n} frames to {}", output.display());
+            if root {
+                println!("wrote {n} frames to {}", output.display());
+            }
             Ok(())
         }
     }
@@ -407,41 +397,64 @@ fn cmd_bench(
     json: bool,
     ceiling: bool,
     flags: &SceneFlags,
+    comm: &dyn Comm,
 ) -> Result<()> {
     if frames == 0 {
         return Err(FileError::usage("--frames must be at least 1"));
     }
     let scene = load_scene(path, flags)?;
     set_threads(&scene);
-    let data = scene.load_data()?;
-    let mut ms = Vec::with_capacity(frames);
-    let mut samples = 0u64;
-    let mut passes = [Vec::new(), Vec::new(), Vec::new()];
-    let minmax = minmax_of(&data);
-    let bar = progress(frames, "bench");
+    let data = ranks::prepare(&scene, comm)?;
+    let root = comm.rank() == 0;
+    // Per frame: the frame time on this rank, then its pass times, bytes
+    // sent and samples; rank 0 gathers them.
+    let mut mine: Vec<f64> = Vec::with_capacity(frames * 6);
+    let bar = progress(if root { frames } else { 0 }, "bench");
     let mut s = scene.clone();
-    let t_all = Instant::now();
     for i in 0..frames {
         s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / frames as f64;
         let t = Instant::now();
-        let (_, st) = frame(&s, &data, &minmax);
-        ms.push(t.elapsed().as_secs_f64() * 1e3);
-        samples += st.samples;
-        passes[0].push(st.pass1_ms);
-        passes[1].push(st.pass2_ms);
-        passes[2].push(st.pass3_ms);
+        let (_, st) = ranks::frame(&s, &data, comm, flags.compositor);
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        mine.extend([
+            ms,
+            st.pass1_ms,
+            st.pass2_ms,
+            st.pass3_ms,
+            st.bytes_sent as f64,
+            st.samples as f64,
+        ]);
         bar.inc(1);
     }
-    let total_s = t_all.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    mine.push(ranks::peak_memory_kib().unwrap_or(0) as f64);
+    let Some(all) = comm.gather(&mine) else {
+        return Ok(());
+    };
+    // A frame takes as long as its slowest rank; samples add up.
+    let per = |f: usize, c: usize| all.iter().map(|r| r[f * 6 + c]).fold(0.0, f64::max);
+    let mut ms: Vec<f64> = (0..frames).map(|f| per(f, 0)).collect();
+    let mut passes = [1, 2, 3].map(|c| (0..frames).map(|f| per(f, c)).collect::<Vec<f64>>());
+    let mut bytes: Vec<f64> = (0..frames).map(|f| per(f, 4)).collect();
+    let samples: f64 = all
+        .iter()
+        .map(|r| (0..frames).map(|f| r[f * 6 + 5]).sum::<f64>())
+        .sum();
+    let peak_kib: Vec<f64> = all.iter().map(|r| r[frames * 6]).collect();
+    let total_s: f64 = ms.iter().sum::<f64>() / 1e3;
     let (lo, hi) = (
         ms.iter().cloned().fold(f64::INFINITY, f64::min),
         ms.iter().cloned().fold(0.0, f64::max),
     );
     let med = median(&mut ms);
-    let sps = samples as f64 / total_s;
+    let sps = samples / total_s;
     let threads = rayon::current_num_threads();
-    let [p1, p2, p3] = passes.map(|mut p| median(&mut p));
+    let [p1, p2, p3] = passes.each_mut().map(|p| median(p));
+    let bytes_med = median(&mut bytes);
+    let decomposition = match data.layout.split {
+        tvr_mpi::Split::Bricks(g) => format!("objdiv {}x{}x{}", g[0], g[1], g[2]),
+        tvr_mpi::Split::Slabs => "halfvecdiv".to_string(),
+    };
     // Ceiling: 64³ f32 densities (1 MiB, in cache) and 400³ (256 MB, from
     // memory), all threads, the median of 5 runs each.
     let ceil = ceiling.then(|| {
@@ -454,7 +467,7 @@ fn cmd_bench(
         (rate(64, 4_000_000), rate(400, 4_000_000))
     });
     if json {
-        let j = serde_json::json!({
+        let mut j = serde_json::json!({
             "scene": path.display().to_string(),
             "fps": 1e3 / med,
             "ms_per_frame": med,
@@ -465,14 +478,17 @@ fn cmd_bench(
             "height": scene.camera.height,
             "slices": data.slices,
             "shadow_res": scene.render.shadow_res,
-            "ranks": 1,
+            "ranks": comm.size(),
             "threads": threads,
             "frames": frames,
+            "decomposition": decomposition,
+            "compositor": format!("{:?}", flags.compositor).to_lowercase(),
             "pass1_ms": p1,
             "pass2_ms": p2,
             "pass3_ms": p3,
+            "bytes_sent_per_frame": bytes_med,
+            "peak_memory_kib_per_rank": peak_kib,
         });
-        let mut j = j;
         if let Some((cache, mem)) = ceil {
             j["ceiling_in_cache_samples_per_second"] = serde_json::json!(cache);
             j["ceiling_in_memory_samples_per_second"] = serde_json::json!(mem);
@@ -485,19 +501,22 @@ fn cmd_bench(
         );
     } else {
         println!(
-            "{}: {} x {}, {} slices, {}² light buffer, 1 rank, {threads} threads, {frames} frames",
+            "{}: {} x {}, {} slices, {}² light buffer, {} rank(s) ({decomposition}), {threads} threads, {frames} frames",
             path.display(),
             scene.camera.width,
             scene.camera.height,
             data.slices,
-            scene.render.shadow_res
+            scene.render.shadow_res,
+            comm.size(),
         );
         println!(
             "  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}",
             1e3 / med
         );
         println!("  {:.1} M samples/s", sps / 1e6);
-        println!("  passes (median ms): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
+        println!("  passes (median ms, slowest rank): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
+        println!("  bytes sent per frame (most by one rank): {bytes_med:.0}");
+        println!("  peak memory per rank (KiB): {peak_kib:?}");
         if let Some((cache, mem)) = ceil {
             println!(
                 "  ceiling (trilinear f32, {threads} threads): {:.1} M/s in cache, {:.1} M/s from memory; \
@@ -512,9 +531,12 @@ fn cmd_bench(
     Ok(())
 }
 
-fn cmd_demo(output: &Path, flags: &SceneFlags) -> Result<()> {
-    output::check_writable(output)?;
-    let mut scene = Scene::for_volume("<demo volume>");
+fn cmd_demo(output: &Path, flags: &SceneFlags, comm: &dyn Comm) -> Result<()> {
+    if comm.rank() == 0 {
+        output::check_writable(output)?;
+    }
+    let n = demo::DEMO_SIZE;
+    let mut scene = Scene::for_volume(format!("synthetic:{n}x{n}x{n}"));
     scene.transfer = TransferSource::Inline(demo::demo_transfer());
     scene.camera.azimuth = 35.0;
     scene.camera.elevation = 25.0;
@@ -522,17 +544,18 @@ fn cmd_demo(output: &Path, flags: &SceneFlags) -> Result<()> {
     scene.render.background = [0.08, 0.08, 0.1];
     scene.apply(&flags.overrides())?;
     set_threads(&scene);
-    let data = scene.classify(&demo::demo_volume())?;
+    let data = ranks::prepare(&scene, comm)?;
     let t = Instant::now();
-    let (img, _) = frame(&scene, &data, &minmax_of(&data));
-    output::write_image(output, &img, scene.render.background)?;
-    println!(
-        "wrote {} ({} x {}, {} slices, {:.2} s)",
-        output.display(),
-        scene.camera.width,
-        scene.camera.height,
-        data.slices,
-        t.elapsed().as_secs_f64()
-    );
+    if let (Some(img), _) = ranks::frame(&scene, &data, comm, flags.compositor) {
+        output::write_image(output, &img, scene.render.background)?;
+        println!(
+            "wrote {} ({} x {}, {} slices, {:.2} s)",
+            output.display(),
+            scene.camera.width,
+            scene.camera.height,
+            data.slices,
+            t.elapsed().as_secs_f64()
+        );
+    }
     Ok(())
 }
