@@ -9,7 +9,10 @@ pub use tvr_error::{FileError, Result};
 
 mod read;
 mod synthetic;
-pub use read::{read_volume, read_volume_with, Format, ReadOptions, FORMATS};
+pub use read::{
+    read_header, read_volume, read_volume_box, read_volume_with, Format, Header, ReadOptions,
+    SubVolume, FORMATS,
+};
 pub use synthetic::synthetic;
 
 /// The stored type of one voxel.

@@ -73,21 +73,34 @@ fn density(p: [f64; 3]) -> f64 {
 
 /// The synthetic volume of `dims` voxels (unsigned 8-bit, spacing 1).
 pub fn synthetic(dims: [usize; 3], name: &Path) -> Result<Volume> {
-    let n = crate::voxel_count(dims, name)?;
+    let samples = synthetic_box(dims, [0; 3], dims, name)?;
+    Volume::from_samples(dims, [1.0; 3], samples, name)
+}
+
+/// The `size` voxels from `lo` on of the synthetic volume of `dims` voxels
+/// (the box must lie inside the dims).
+pub(crate) fn synthetic_box(
+    dims: [usize; 3],
+    lo: [usize; 3],
+    size: [usize; 3],
+    name: &Path,
+) -> Result<Samples> {
+    crate::voxel_count(dims, name)?;
+    let n = crate::voxel_count(size, name)?;
     let mut v = Vec::new();
     v.try_reserve_exact(n)
         .map_err(|_| FileError::new(name, format!("cannot allocate {n} voxels")))?;
     let [w, h, d] = dims;
-    for k in 0..d {
-        for j in 0..h {
-            for i in 0..w {
+    for k in lo[2]..lo[2] + size[2] {
+        for j in lo[1]..lo[1] + size[1] {
+            for i in lo[0]..lo[0] + size[0] {
                 let p =
                     [(i, w), (j, h), (k, d)].map(|(c, n)| (c as f64 + 0.5) / n as f64 * 2.0 - 1.0);
                 v.push((255.0 * density(p)).round() as u8);
             }
         }
     }
-    Volume::from_samples(dims, [1.0; 3], Samples::U8(v), name)
+    Ok(Samples::U8(v))
 }
 
 /// Parses `synthetic:WxHxD` into dims.

@@ -32,8 +32,12 @@ pub(crate) fn open_file(path: &Path) -> Result<(File, u64)> {
 
 /// Reads the first `limit` bytes of `path` (all of it when shorter).
 pub(crate) fn read_head(path: &Path, limit: usize) -> Result<Vec<u8>> {
-    let (file, _) = open_file(path)?;
+    let (file, len) = open_file(path)?;
     let mut buf = Vec::new();
+    // Exactly what will be read: growing as it goes would double the
+    // buffer past `limit`.
+    buf.try_reserve_exact(len.min(limit as u64) as usize)
+        .map_err(|_| FileError::new(path, format!("cannot allocate {limit} bytes to read it")))?;
     file.take(limit as u64)
         .read_to_end(&mut buf)
         .map_err(|e| FileError::io(path, &e))?;
@@ -235,6 +239,19 @@ impl Sink {
     }
 }
 
+/// Where a reader puts the bytes of a volume's data, in storage order: the
+/// whole volume ([`Sink`]) or a box of it ([`super::boxed::BoxSink`]).
+pub(crate) trait ByteSink {
+    /// Appends the next bytes of the data.
+    fn push(&mut self, data: &[u8]);
+}
+
+impl ByteSink for Sink {
+    fn push(&mut self, data: &[u8]) {
+        Sink::push(self, data)
+    }
+}
+
 /// Converts whole elements of `bytes` and appends them.
 fn extend(samples: &mut Samples, bytes: &[u8], big: bool) {
     macro_rules! conv {
@@ -300,7 +317,7 @@ pub(crate) enum Codec {
 }
 
 /// Reads until `buf` is full or the stream ends; returns the count.
-fn read_full(src: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
+pub(crate) fn read_full(src: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut n = 0;
     while n < buf.len() {
         match src.read(&mut buf[n..]) {
@@ -313,7 +330,8 @@ fn read_full(src: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
-fn stream_error(path: &Path, codec: Codec, e: &std::io::Error) -> FileError {
+/// A read error of a stream as the error of `path`.
+pub(crate) fn stream_error(path: &Path, codec: Codec, e: &std::io::Error) -> FileError {
     match codec {
         Codec::Raw => FileError::io(path, e),
         Codec::Gzip if e.kind() == std::io::ErrorKind::UnexpectedEof => {
@@ -391,6 +409,18 @@ pub(crate) fn fill_from(
     codec: Codec,
 ) -> Result<()> {
     fill_exact(src, sink, sink.remaining(), path, codec)?;
+    check_drained(src, sink.need(), &sink.what(), path, codec)
+}
+
+/// Insists that `src`, after the `need` bytes of the data, holds nothing
+/// more.
+pub(crate) fn check_drained(
+    src: &mut dyn Read,
+    need: usize,
+    what: &str,
+    path: &Path,
+    codec: Codec,
+) -> Result<()> {
     // Count what is left, up to a bound: a small compressed file can expand
     // to a lot, and the message needs no exact figure beyond that.
     const DRAIN_LIMIT: u64 = 64 << 20;
@@ -398,11 +428,11 @@ pub(crate) fn fill_from(
         .map_err(|e| stream_error(path, codec, &e))?;
     if extra > 0 {
         let found = if extra == DRAIN_LIMIT {
-            format!("more than {}", sink.need() as u64 + extra)
+            format!("more than {}", need as u64 + extra)
         } else {
-            (sink.need() as u64 + extra).to_string()
+            (need as u64 + extra).to_string()
         };
-        return Err(long(path, sink.need(), &found, &sink.what()));
+        return Err(long(path, need, &found, what));
     }
     Ok(())
 }
@@ -489,8 +519,10 @@ pub(crate) fn inflate_into(input: &[u8], sink: &mut Sink, path: &Path, kind: &st
         let (i, o) = (d.total_in() as usize, d.total_out());
         // At least one byte of room, so a stream that goes on is seen.
         let want = buf.len().min(sink.remaining().max(1));
+        // `None`, not `Finish`: with `Finish`, miniz_oxide expects the whole
+        // output to fit in the first call's buffer and fails otherwise.
         let status = d
-            .decompress(&input[i..], &mut buf[..want], FlushDecompress::Finish)
+            .decompress(&input[i..], &mut buf[..want], FlushDecompress::None)
             .map_err(|e| FileError::new(path, format!("corrupt {kind} stream: {e}")))?;
         let n = (d.total_out() - o) as usize;
         if n > sink.remaining() {

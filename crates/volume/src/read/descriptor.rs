@@ -1,11 +1,13 @@
 //! The seed's volume descriptor (`*.volume`, seed §4.2.3): `name=value`
 //! lines, `#` comments, then the data files whose bytes concatenate.
 
+use super::boxed::{read_parts, BoxSink, Part, Region};
 use super::common::{
     check_len, fill_exact, line_text, lines, need_bytes, open_file, relative_to, Codec, Sink,
 };
-use super::ReadOptions;
-use crate::{FileError, Result, Volume, VoxelType};
+use super::{Header, ReadOptions};
+use crate::{FileError, Result, Samples, Volume, VoxelType};
+use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -18,7 +20,38 @@ struct Field {
     line: usize,
 }
 
-pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+/// What the descriptor says.
+struct Parsed {
+    dims: [usize; 3],
+    extent: [f64; 3],
+    vt: VoxelType,
+    big: bool,
+    /// The data files, each with the line that names it.
+    files: Vec<(PathBuf, usize)>,
+}
+
+impl Parsed {
+    fn header(&self) -> Header {
+        let d = self.dims;
+        Header {
+            dims: d,
+            voxel_type: self.vt,
+            extent: self.extent,
+            spacing: [
+                self.extent[0] / d[0] as f64,
+                self.extent[1] / d[1] as f64,
+                self.extent[2] / d[2] as f64,
+            ],
+        }
+    }
+}
+
+/// The descriptor's dims, type and extent; no data file is opened.
+pub(crate) fn header(path: &Path) -> Result<Header> {
+    Ok(parse(path)?.header())
+}
+
+fn parse(path: &Path) -> Result<Parsed> {
     let text = super::common::read_head(path, MAX_DESCRIPTOR + 1)?;
     if text.len() > MAX_DESCRIPTOR {
         return Err(FileError::new(
@@ -137,6 +170,20 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         ));
     }
 
+    Ok(Parsed {
+        dims,
+        extent,
+        vt,
+        big,
+        files,
+    })
+}
+
+/// Opens every data file and checks that together they hold exactly the
+/// bytes the dims need, before any memory is reserved for the voxels;
+/// returns the files with their lengths.
+fn open_data(path: &Path, p: &Parsed) -> Result<Vec<(File, u64)>> {
+    let (dims, vt, files) = (p.dims, p.vt, &p.files);
     let need = need_bytes(dims, vt, path)?;
     let what = format!(
         "{}x{}x{} {} (from {})",
@@ -150,7 +197,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     // files that cannot fit, and the message gives exact figures.
     let mut opened = Vec::with_capacity(files.len());
     let mut total: u64 = 0;
-    for (file, line) in &files {
+    for (file, line) in files {
         let (f, len) = open_file(file).map_err(|e| {
             FileError::at_line(
                 path,
@@ -159,7 +206,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             )
         })?;
         total = total.saturating_add(len);
-        opened.push(f);
+        opened.push((f, len));
     }
     let last = &files[files.len() - 1].0;
     check_len(last, total, need, &what).map_err(|mut e| {
@@ -169,22 +216,51 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
         e
     })?;
-    let mut sink = Sink::new(dims, vt, big, path, opts)?;
-    for (f, (file, _)) in opened.into_iter().zip(&files) {
-        let len = f.metadata().map_err(|e| FileError::io(file, &e))?.len();
+    Ok(opened)
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let p = parse(path)?;
+    let opened = open_data(path, &p)?;
+    let mut sink = Sink::new(p.dims, p.vt, p.big, path, opts)?;
+    for ((f, len), (file, _)) in opened.into_iter().zip(&p.files) {
         fill_exact(&mut f.take(len), &mut sink, len as usize, file, Codec::Raw)?;
     }
+    let last = &p.files[p.files.len() - 1].0;
     let samples = sink.finish(last)?;
-    let spacing = [
-        extent[0] / dims[0] as f64,
-        extent[1] / dims[1] as f64,
-        extent[2] / dims[2] as f64,
-    ];
+    let h = p.header();
     Ok(Volume {
-        dims,
-        spacing,
-        extent,
+        dims: h.dims,
+        spacing: h.spacing,
+        extent: h.extent,
         samples,
         path: path.to_path_buf(),
     })
+}
+
+/// The box `[lo, hi)`: the data files' lengths are checked as by [`read`],
+/// then each row of the box is read at its offset, mapped to the file that
+/// holds it.
+pub(crate) fn read_box(
+    path: &Path,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    opts: &ReadOptions,
+) -> Result<(Header, Samples)> {
+    let p = parse(path)?;
+    let region = Region::new(path, p.dims, lo, hi, p.vt)?;
+    let opened = open_data(path, &p)?;
+    let parts: Vec<Part> = opened
+        .into_iter()
+        .zip(&p.files)
+        .map(|((_, len), (file, _))| Part {
+            file: file.clone(),
+            offset: 0,
+            len,
+        })
+        .collect();
+    let mut sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+    read_parts(&parts, &mut sink)?;
+    let last = &p.files[p.files.len() - 1].0;
+    Ok((p.header(), sink.finish(last)?))
 }

@@ -2,15 +2,16 @@
 //! or `.mha` with `ElementDataFile = LOCAL` and the data after the header;
 //! raw or zlib-compressed (`CompressedData = True`).
 
+use super::boxed::{inflate_stream, read_parts, stream_from, BoxSink, Part, Region};
 use super::common::{
     check_inflatable, check_len, fill_from, inflate_into, line_text, lines, need_bytes, open_file,
     parse_dim, parse_spacing, read_head, relative_to, short, three, volume, Codec, Sink, CHUNK,
 };
-use super::ReadOptions;
-use crate::{FileError, Result, Volume, VoxelType};
+use super::{Header, ReadOptions};
+use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::collections::HashMap;
-use std::io::{BufReader, Read, Seek, SeekFrom};
-use std::path::Path;
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
 
 /// A header longer than this is not one.
 const MAX_HEADER: usize = 1 << 20;
@@ -41,7 +42,29 @@ fn boolean(path: &Path, no: usize, key: &str, v: &str) -> Result<bool> {
     }
 }
 
-pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+/// What the header says.
+struct Parsed {
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    vt: VoxelType,
+    big: bool,
+    compressed: bool,
+    header_size: i64,
+    compressed_size: Option<i64>,
+    /// `ElementDataFile = LOCAL`.
+    local: bool,
+    /// The file with the data and where they begin.
+    data_path: PathBuf,
+    offset: u64,
+}
+
+/// The header's dims, type and spacing; the data file is not opened.
+pub(crate) fn header(path: &Path) -> Result<Header> {
+    let p = parse(path)?;
+    Ok(Header::of_grid(p.dims, p.vt, p.spacing))
+}
+
+fn parse(path: &Path) -> Result<Parsed> {
     let head = read_head(path, MAX_HEADER)?;
     // Keys by lower-case name: (key as written, value, line).
     let mut fields: HashMap<String, (String, String, usize)> = HashMap::new();
@@ -194,6 +217,33 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         (relative_to(path, file_s), header_size.max(0) as u64)
     };
 
+    Ok(Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        compressed,
+        header_size,
+        compressed_size,
+        local: file_s == "LOCAL",
+        data_path,
+        offset,
+    })
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        compressed,
+        header_size,
+        compressed_size,
+        local,
+        data_path,
+        offset,
+    } = parse(path)?;
     let need = need_bytes(dims, vt, path)?;
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
     let (mut file, len) = open_file(&data_path)?;
@@ -222,7 +272,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
         return Ok(volume(dims, spacing, sink.finish(&data_path)?, path));
     }
-    let start = if header_size == -1 && file_s != "LOCAL" {
+    let start = if header_size == -1 && !local {
         // The data are the last bytes of the file.
         if len < need as u64 {
             return Err(short(&data_path, need, len as usize, &what));
@@ -238,4 +288,61 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     let mut src = BufReader::with_capacity(CHUNK, file);
     fill_from(&mut src, &mut sink, &data_path, Codec::Raw)?;
     Ok(volume(dims, spacing, sink.finish(&data_path)?, path))
+}
+
+/// The box `[lo, hi)`, with the same checks as [`read`]: uncompressed data
+/// are read row by row at their offsets; compressed data (zlib, or gzip
+/// told by its magic) are inflated as a stream from the file, keeping only
+/// the box.
+pub(crate) fn read_box(
+    path: &Path,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    opts: &ReadOptions,
+) -> Result<(Header, Samples)> {
+    let p = parse(path)?;
+    let region = Region::new(path, p.dims, lo, hi, p.vt)?;
+    let header = Header::of_grid(p.dims, p.vt, p.spacing);
+    let data_path = &p.data_path;
+    let need = need_bytes(p.dims, p.vt, path)?;
+    let what = format!("{}x{}x{} {}", p.dims[0], p.dims[1], p.dims[2], p.vt.name());
+    let (mut file, len) = open_file(data_path)?;
+    if p.compressed {
+        let avail = len.saturating_sub(p.offset);
+        let take = p
+            .compressed_size
+            .filter(|&n| n > 0)
+            .map_or(avail, |n| (n as u64).min(avail));
+        check_inflatable(data_path, take, need, &what)?;
+        file.seek(SeekFrom::Start(p.offset))
+            .map_err(|e| FileError::io(data_path, &e))?;
+        let mut sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+        let mut src = BufReader::with_capacity(CHUNK, file.take(take));
+        let magic = src.fill_buf().map_err(|e| FileError::io(data_path, &e))?;
+        if magic.starts_with(&[0x1f, 0x8b]) {
+            let mut gz = flate2::bufread::MultiGzDecoder::new(src);
+            stream_from(&mut gz, &mut sink, data_path, Codec::Gzip)?;
+        } else {
+            inflate_stream(&mut src, &mut sink, data_path, "zlib")?;
+        }
+        return Ok((header, sink.finish(data_path)?));
+    }
+    let start = if p.header_size == -1 && !p.local {
+        // The data are the last bytes of the file.
+        if len < need as u64 {
+            return Err(short(data_path, need, len as usize, &what));
+        }
+        len - need as u64
+    } else {
+        check_len(data_path, len.saturating_sub(p.offset), need, &what)?;
+        p.offset
+    };
+    let mut sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+    let part = Part {
+        file: data_path.clone(),
+        offset: start,
+        len: need as u64,
+    };
+    read_parts(&[part], &mut sink)?;
+    Ok((header, sink.finish(data_path)?))
 }

@@ -2,11 +2,12 @@
 //! byte order, told by `sizeof_hdr`), the data at `vox_offset`, stored
 //! values kept before `scl_slope`/`scl_inter` (DESIGN: stored units).
 
+use super::boxed::{read_parts, stream_from, BoxSink, Part, Region};
 use super::common::{
     check_inflatable, check_len, fill_from, need_bytes, open_file, skip, volume, Codec, Sink, CHUNK,
 };
-use super::ReadOptions;
-use crate::{FileError, Result, Volume, VoxelType};
+use super::{Header, ReadOptions};
+use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::io::{BufReader, Read};
 use std::path::Path;
 
@@ -35,12 +36,32 @@ fn datatype(code: i16) -> std::result::Result<VoxelType, &'static str> {
     })
 }
 
-pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+/// What the header says.
+struct Parsed {
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    vt: VoxelType,
+    big: bool,
+    gz: bool,
+    /// Where the data begin (in the decompressed stream for `.gz`).
+    vox: u64,
+    /// The file's length.
+    len: u64,
+}
+
+/// The header's dims, type and spacing (for `.nii.gz`, only the header is
+/// inflated).
+pub(crate) fn header(path: &Path) -> Result<Header> {
+    let (p, _) = parse(path)?;
+    Ok(Header::of_grid(p.dims, p.vt, p.spacing))
+}
+
+/// Reads the header; returns what it says and the stream just after it.
+fn parse(path: &Path) -> Result<(Parsed, Box<dyn Read>)> {
     let gz = path
         .file_name()
         .is_some_and(|n| n.to_string_lossy().to_ascii_lowercase().ends_with(".gz"));
     let (file, len) = open_file(path)?;
-    let codec = if gz { Codec::Gzip } else { Codec::Raw };
     let reader = BufReader::with_capacity(CHUNK, file);
     let mut src: Box<dyn Read> = if gz {
         Box::new(flate2::bufread::MultiGzDecoder::new(reader))
@@ -160,7 +181,30 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         ));
     }
     let vox = vox as u64;
+    let p = Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        gz,
+        vox,
+        len,
+    };
+    Ok((p, src))
+}
 
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let (p, mut src) = parse(path)?;
+    let Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        gz,
+        vox,
+        len,
+    } = p;
+    let codec = if gz { Codec::Gzip } else { Codec::Raw };
     let need = need_bytes(dims, vt, path)?;
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
     if gz {
@@ -172,4 +216,37 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     let mut sink = Sink::new(dims, vt, big, path, opts)?;
     fill_from(&mut src, &mut sink, path, codec)?;
     Ok(volume(dims, spacing, sink.finish(path)?, path))
+}
+
+/// The box `[lo, hi)`, with the same checks as [`read`]: `.nii` data are
+/// read row by row at their offsets; `.nii.gz` is inflated as a stream,
+/// keeping only the box.
+pub(crate) fn read_box(
+    path: &Path,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    opts: &ReadOptions,
+) -> Result<(Header, Samples)> {
+    let (p, mut src) = parse(path)?;
+    let region = Region::new(path, p.dims, lo, hi, p.vt)?;
+    let header = Header::of_grid(p.dims, p.vt, p.spacing);
+    let need = need_bytes(p.dims, p.vt, path)?;
+    let what = format!("{}x{}x{} {}", p.dims[0], p.dims[1], p.dims[2], p.vt.name());
+    if p.gz {
+        check_inflatable(path, p.len, need, &what)?;
+        skip(&mut src, p.vox - HEADER as u64, path, Codec::Gzip)?;
+        let mut sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+        stream_from(&mut src, &mut sink, path, Codec::Gzip)?;
+        return Ok((header, sink.finish(path)?));
+    }
+    drop(src);
+    check_len(path, p.len.saturating_sub(p.vox), need, &what)?;
+    let mut sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+    let part = Part {
+        file: path.to_path_buf(),
+        offset: p.vox,
+        len: need as u64,
+    };
+    read_parts(&[part], &mut sink)?;
+    Ok((header, sink.finish(path)?))
 }

@@ -2,15 +2,17 @@
 //! line, data) and detached `.nhdr` (`data file:` names the data), `raw`
 //! and `gzip` encodings, any scalar type up to 32 bits, float and double.
 
+use super::boxed::{read_parts, stream_from, BoxSink, Part, Region};
 use super::common::{
-    check_inflatable, check_len, fill_from, line_text, lines, need_bytes, open_file, parse_dim,
-    parse_spacing, read_head, relative_to, short, skip, skip_lines, volume, Codec, Sink, CHUNK,
+    check_inflatable, check_len, fill_from, line_text, lines, long, need_bytes, open_file,
+    parse_dim, parse_spacing, read_head, relative_to, short, skip, skip_lines, volume, Codec, Sink,
+    CHUNK,
 };
-use super::ReadOptions;
-use crate::{FileError, Result, Volume, VoxelType};
+use super::{Header, ReadOptions};
+use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::collections::HashMap;
 use std::io::{BufReader, Read, Seek, SeekFrom};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// A header longer than this is not one (teem's are a few hundred bytes).
 const MAX_HEADER: usize = 1 << 20;
@@ -64,7 +66,28 @@ fn directions(path: &Path, no: usize, s: &str) -> Result<Vec<Option<f64>>> {
     Ok(out)
 }
 
-pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+/// What the header says.
+struct Parsed {
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    vt: VoxelType,
+    big: bool,
+    gzip: bool,
+    byte_skip: i64,
+    line_skip: u64,
+    /// The file with the data, and where in it they (or their gzip stream)
+    /// begin, before any skips.
+    data_path: PathBuf,
+    offset: u64,
+}
+
+/// The header's dims, type and spacing; the data file is not opened.
+pub(crate) fn header(path: &Path) -> Result<Header> {
+    let p = parse(path)?;
+    Ok(Header::of_grid(p.dims, p.vt, p.spacing))
+}
+
+fn parse(path: &Path) -> Result<Parsed> {
     let head = read_head(path, MAX_HEADER)?;
     if !head.starts_with(b"NRRD000") {
         return Err(FileError::at_line(
@@ -292,6 +315,31 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         },
     };
 
+    Ok(Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        gzip,
+        byte_skip,
+        line_skip,
+        data_path,
+        offset,
+    })
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        gzip,
+        byte_skip,
+        line_skip,
+        data_path,
+        offset,
+    } = parse(path)?;
     let need = need_bytes(dims, vt, path)?;
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
     let (mut file, len) = open_file(&data_path)?;
@@ -334,6 +382,78 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     }
     fill_from(&mut src, &mut sink, &data_path, codec)?;
     Ok(volume(dims, spacing, sink.finish(&data_path)?, path))
+}
+
+/// The box `[lo, hi)`, with the same checks as [`read`]: raw data are read
+/// row by row at their offsets (after a `line skip`, found by reading the
+/// lines); gzip data are inflated as a stream, keeping only the box.
+pub(crate) fn read_box(
+    path: &Path,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    opts: &ReadOptions,
+) -> Result<(Header, Samples)> {
+    let p = parse(path)?;
+    let region = Region::new(path, p.dims, lo, hi, p.vt)?;
+    let header = Header::of_grid(p.dims, p.vt, p.spacing);
+    let data_path = &p.data_path;
+    let need = need_bytes(p.dims, p.vt, path)?;
+    let what = format!("{}x{}x{} {}", p.dims[0], p.dims[1], p.dims[2], p.vt.name());
+    let (mut file, len) = open_file(data_path)?;
+    let avail = len.saturating_sub(p.offset);
+    let part = |offset: u64| Part {
+        file: data_path.clone(),
+        offset,
+        len: need as u64,
+    };
+    let mut sink;
+    if p.gzip {
+        check_inflatable(data_path, avail, need, &what)?;
+        file.seek(SeekFrom::Start(p.offset))
+            .map_err(|e| FileError::io(data_path, &e))?;
+        sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+        let reader = BufReader::with_capacity(CHUNK, file);
+        let mut src = flate2::bufread::MultiGzDecoder::new(reader);
+        skip_lines(&mut src, p.line_skip, data_path, Codec::Gzip)?;
+        if p.byte_skip > 0 {
+            skip(&mut src, p.byte_skip as u64, data_path, Codec::Gzip)?;
+        }
+        stream_from(&mut src, &mut sink, data_path, Codec::Gzip)?;
+    } else if p.byte_skip == -1 {
+        // The data are the last bytes of the file.
+        if avail < need as u64 {
+            return Err(short(data_path, need, avail as usize, &what));
+        }
+        sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+        read_parts(&[part(len - need as u64)], &mut sink)?;
+    } else if p.line_skip == 0 {
+        let skip = p.byte_skip as u64;
+        check_len(data_path, avail.saturating_sub(skip), need, &what)?;
+        sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+        read_parts(&[part(p.offset + skip)], &mut sink)?;
+    } else {
+        // Where the data start is known only once the lines are read.
+        file.seek(SeekFrom::Start(p.offset))
+            .map_err(|e| FileError::io(data_path, &e))?;
+        let mut src = BufReader::new(file);
+        skip_lines(&mut src, p.line_skip, data_path, Codec::Raw)?;
+        if p.byte_skip > 0 {
+            skip(&mut src, p.byte_skip as u64, data_path, Codec::Raw)?;
+        }
+        let start = src
+            .stream_position()
+            .map_err(|e| FileError::io(data_path, &e))?;
+        let left = len.saturating_sub(start);
+        if left < need as u64 {
+            return Err(short(data_path, need, left as usize, &what));
+        }
+        if left > need as u64 {
+            return Err(long(data_path, need, &left.to_string(), &what));
+        }
+        sink = BoxSink::new(region, p.vt, p.big, path, opts)?;
+        read_parts(&[part(start)], &mut sink)?;
+    }
+    Ok((header, sink.finish(data_path)?))
 }
 
 #[cfg(test)]

@@ -2,9 +2,10 @@
 //! Open SciVis convention): little-endian, spacing 1. An `_le` or `_be`
 //! after the type, as in the shared data, sets the byte order.
 
+use super::boxed::{read_parts, BoxSink, Part, Region};
 use super::common::{check_len, fill_from, need_bytes, open_file, volume, Codec, Sink, CHUNK};
-use super::ReadOptions;
-use crate::{FileError, Result, Volume, VoxelType};
+use super::{Header, ReadOptions};
+use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::io::BufReader;
 use std::path::Path;
 
@@ -50,18 +51,52 @@ pub(crate) fn parse_name(name: &str) -> Option<([usize; 3], VoxelType, bool)> {
     }
 }
 
-pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+/// The dims, type and byte order the file's name says, or an error.
+fn parse(path: &Path) -> Result<([usize; 3], VoxelType, bool)> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let (dims, vt, big) = parse_name(&name).ok_or_else(|| {
+    parse_name(&name).ok_or_else(|| {
         FileError::new(
             path,
             "a .raw file must be named name_WxHxD_type.raw (type uint8, int8, uint16, int16, \
              uint32, int32, float32 or float64), e.g. skull_256x256x256_uint8.raw",
         )
-    })?;
+    })
+}
+
+/// What the name says (spacing 1); the file is not opened.
+pub(crate) fn header(path: &Path) -> Result<Header> {
+    let (dims, vt, _) = parse(path)?;
+    Ok(Header::of_grid(dims, vt, [1.0; 3]))
+}
+
+/// The box `[lo, hi)`, row by row at its offsets.
+pub(crate) fn read_box(
+    path: &Path,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    opts: &ReadOptions,
+) -> Result<(Header, Samples)> {
+    let (dims, vt, big) = parse(path)?;
+    let region = Region::new(path, dims, lo, hi, vt)?;
+    let need = need_bytes(dims, vt, path)?;
+    let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
+    let (_, len) = open_file(path)?;
+    check_len(path, len, need, &what)?;
+    let mut sink = BoxSink::new(region, vt, big, path, opts)?;
+    let part = Part {
+        file: path.to_path_buf(),
+        offset: 0,
+        len: need as u64,
+    };
+    read_parts(&[part], &mut sink)?;
+    Ok((Header::of_grid(dims, vt, [1.0; 3]), sink.finish(path)?))
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let (dims, vt, big) = parse(path)?;
     let need = need_bytes(dims, vt, path)?;
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
     let (file, len) = open_file(path)?;

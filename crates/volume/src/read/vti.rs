@@ -3,11 +3,14 @@
 //! `binary`, `appended` raw or base64), each optionally compressed with
 //! `vtkZLibDataCompressor` blocks.
 
+use super::boxed::{read_parts, BoxSink, Part, Region};
 use super::common::{
-    check_inflatable, inflate_exact, read_all, read_head, short, volume, InflateError, Sink,
+    check_inflatable, inflate_exact, open_file, read_all, read_full, read_head, short, volume,
+    ByteSink, InflateError, Sink,
 };
-use super::ReadOptions;
-use crate::{FileError, Result, Volume, VoxelType};
+use super::{Header, ReadOptions};
+use crate::{FileError, Result, Samples, Volume, VoxelType};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 /// One start or end tag.
@@ -238,6 +241,17 @@ fn uint(b: &[u8], hs: usize, big: bool) -> u64 {
     }
 }
 
+/// Where the bytes of one binary array are in its payload (the decoded
+/// inline data, or the appended data from the array's offset on), once its
+/// header has been checked.
+enum Layout {
+    /// Uncompressed: the data begin at this offset of the payload.
+    Plain(u64),
+    /// Per zlib block, its compressed bytes `[start, end)` in the payload and
+    /// its uncompressed size; then the largest uncompressed size.
+    Blocks(Vec<(u64, u64, usize)>, usize),
+}
+
 /// What the bytes of one array are, once their header has been checked.
 enum Plan<'a> {
     Plain(&'a [u8]),
@@ -249,16 +263,19 @@ fn truncated(path: &Path) -> FileError {
     FileError::new(path, "data ends early (truncated file)")
 }
 
-/// Checks a binary array's header against the bytes the dims need.
-fn plan<'a>(
-    payload: &'a [u8],
+/// Checks a binary array's header against the bytes the dims need, for a
+/// payload of `len` bytes whose first `min(n, len)` bytes `head(n)` gives.
+#[allow(clippy::too_many_arguments)]
+fn layout(
+    head: &mut dyn FnMut(usize) -> Result<Vec<u8>>,
+    len: u64,
     hs: usize,
     big: bool,
     compressed: bool,
     need: usize,
     what: &str,
     path: &Path,
-) -> Result<Plan<'a>> {
+) -> Result<Layout> {
     let holds = |n: u64| {
         FileError::new(
             path,
@@ -266,25 +283,26 @@ fn plan<'a>(
         )
     };
     if !compressed {
-        if payload.len() < hs {
+        if len < hs as u64 {
             return Err(truncated(path));
         }
-        let n = uint(payload, hs, big);
+        let n = uint(&head(hs)?, hs, big);
         if n != need as u64 {
             return Err(holds(n));
         }
-        let data = &payload[hs..];
-        if data.len() < need {
-            return Err(short(path, need, data.len(), what));
+        let data = len - hs as u64;
+        if data < need as u64 {
+            return Err(short(path, need, data as usize, what));
         }
-        return Ok(Plan::Plain(&data[..need]));
+        return Ok(Layout::Plain(hs as u64));
     }
-    if payload.len() < 3 * hs {
+    if len < 3 * hs as u64 {
         return Err(truncated(path));
     }
-    let nb = uint(payload, hs, big);
-    let bs = uint(&payload[hs..], hs, big);
-    let last = uint(&payload[2 * hs..], hs, big);
+    let h = head(3 * hs)?;
+    let nb = uint(&h, hs, big);
+    let bs = uint(&h[hs..], hs, big);
+    let last = uint(&h[2 * hs..], hs, big);
     let total = match nb {
         0 => Some(0),
         _ => (nb - 1)
@@ -299,56 +317,107 @@ fn plan<'a>(
     let header_len = nb
         .checked_add(3)
         .and_then(|k| k.checked_mul(hs as u64))
-        .filter(|&h| h <= payload.len() as u64)
-        .ok_or_else(|| truncated(path))? as usize;
-    check_inflatable(path, (payload.len() - header_len) as u64, need, what)?;
-    let nb = nb as usize; // ≤ payload length, checked above
+        .filter(|&h| h <= len)
+        .ok_or_else(|| truncated(path))?;
+    check_inflatable(path, len - header_len, need, what)?;
+    // ≤ the payload's length, checked above.
+    let h = head(header_len as usize)?;
+    let nb = nb as usize;
     let mut blocks = Vec::with_capacity(nb);
     let mut at = header_len;
     let mut biggest = 0;
     for b in 0..nb {
-        let csize = uint(&payload[(3 + b) * hs..], hs, big);
-        let end = (at as u64)
+        let csize = uint(&h[(3 + b) * hs..], hs, big);
+        let end = at
             .checked_add(csize)
-            .filter(|&e| e <= payload.len() as u64)
-            .ok_or_else(|| truncated(path))? as usize;
+            .filter(|&e| e <= len)
+            .ok_or_else(|| truncated(path))?;
         // Each block is ≤ the total, which equals `need`.
         let usize_b = if b + 1 == nb && last != 0 { last } else { bs } as usize;
         biggest = biggest.max(usize_b);
-        blocks.push((&payload[at..end], usize_b));
+        blocks.push((at, end, usize_b));
         at = end;
     }
-    Ok(Plan::Blocks(blocks, biggest))
+    Ok(Layout::Blocks(blocks, biggest))
+}
+
+/// The first `min(n, len)` bytes of an in-memory payload.
+fn head_of(payload: &[u8]) -> impl FnMut(usize) -> Result<Vec<u8>> + '_ {
+    |n| Ok(payload[..n.min(payload.len())].to_vec())
+}
+
+/// Checks a binary array's header against the bytes the dims need.
+fn plan<'a>(
+    payload: &'a [u8],
+    hs: usize,
+    big: bool,
+    compressed: bool,
+    need: usize,
+    what: &str,
+    path: &Path,
+) -> Result<Plan<'a>> {
+    let len = payload.len() as u64;
+    // Offsets are ≤ the payload's length.
+    Ok(
+        match layout(
+            &mut head_of(payload),
+            len,
+            hs,
+            big,
+            compressed,
+            need,
+            what,
+            path,
+        )? {
+            Layout::Plain(at) => Plan::Plain(&payload[at as usize..at as usize + need]),
+            Layout::Blocks(blocks, biggest) => Plan::Blocks(
+                blocks
+                    .into_iter()
+                    .map(|(s, e, size)| (&payload[s as usize..e as usize], size))
+                    .collect(),
+                biggest,
+            ),
+        },
+    )
+}
+
+/// A scratch buffer for the largest block.
+fn scratch(biggest: usize, path: &Path) -> Result<Vec<u8>> {
+    let mut scratch = Vec::new();
+    scratch
+        .try_reserve_exact(biggest)
+        .map_err(|_| FileError::new(path, "cannot allocate a decompression block"))?;
+    scratch.resize(biggest, 0u8);
+    Ok(scratch)
+}
+
+/// The error for zlib block `b` (0-based) of `nb`, of `size` bytes.
+fn block_error(path: &Path, b: usize, nb: usize, size: usize, e: InflateError) -> FileError {
+    let which = format!("zlib block {} of {nb}", b + 1);
+    FileError::new(
+        path,
+        match e {
+            InflateError::Truncated => format!("truncated zlib stream ({which})"),
+            InflateError::Short(n) => {
+                format!("{which} inflates to {n} bytes, its header says {size}")
+            }
+            InflateError::Long => {
+                format!("{which} inflates to more than the {size} bytes its header says")
+            }
+            InflateError::Corrupt(m) => format!("corrupt {which}: {m}"),
+        },
+    )
 }
 
 fn run(plan: Plan<'_>, sink: &mut Sink, path: &Path) -> Result<()> {
     match plan {
         Plan::Plain(data) => sink.push(data),
         Plan::Blocks(blocks, biggest) => {
-            let mut scratch = Vec::new();
-            scratch
-                .try_reserve_exact(biggest)
-                .map_err(|_| FileError::new(path, "cannot allocate a decompression block"))?;
-            scratch.resize(biggest, 0u8);
+            let mut scratch = scratch(biggest, path)?;
             let nb = blocks.len();
             for (b, (input, size)) in blocks.into_iter().enumerate() {
                 let out = &mut scratch[..size];
-                inflate_exact(input, out, true).map_err(|e| {
-                    let which = format!("zlib block {} of {nb}", b + 1);
-                    FileError::new(
-                        path,
-                        match e {
-                            InflateError::Truncated => format!("truncated zlib stream ({which})"),
-                            InflateError::Short(n) => {
-                                format!("{which} inflates to {n} bytes, its header says {size}")
-                            }
-                            InflateError::Long => {
-                                format!("{which} inflates to more than the {size} bytes its header says")
-                            }
-                            InflateError::Corrupt(m) => format!("corrupt {which}: {m}"),
-                        },
-                    )
-                })?;
+                inflate_exact(input, out, true).map_err(|e| block_error(path, b, nb, size, e))?;
                 sink.push(out);
             }
         }
@@ -356,9 +425,44 @@ fn run(plan: Plan<'_>, sink: &mut Sink, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Inflates only the zlib blocks that hold a part of the box into the sink
+/// (the others are neither read nor inflated); `fetch(start, len, buf)`
+/// puts a block's compressed bytes into `buf`.
+fn run_box(
+    blocks: &[(u64, u64, usize)],
+    biggest: usize,
+    fetch: &mut Fetch<'_>,
+    sink: &mut BoxSink,
+    path: &Path,
+) -> Result<()> {
+    let mut scratch = scratch(biggest.min(sink.need()), path)?;
+    let mut input = Vec::new();
+    let mut at = 0u64; // uncompressed offset of the block
+    for (b, &(start, end, size)) in blocks.iter().enumerate() {
+        let next = at + size as u64;
+        if sink.wants_before(next) {
+            fetch(start, (end - start) as usize, &mut input)?;
+            let out = &mut scratch[..size];
+            inflate_exact(&input, out, true)
+                .map_err(|e| block_error(path, b, blocks.len(), size, e))?;
+            sink.push(out);
+        } else {
+            sink.skip_to(next);
+        }
+        at = next;
+    }
+    Ok(())
+}
+
 /// Parses `ascii` data: whitespace-separated numbers, exactly as many as
 /// the dims need.
-fn ascii(text: &[u8], sink: &mut Sink, vt: VoxelType, n: usize, path: &Path) -> Result<()> {
+fn ascii(
+    text: &[u8],
+    sink: &mut impl ByteSink,
+    vt: VoxelType,
+    n: usize,
+    path: &Path,
+) -> Result<()> {
     let end = text.iter().position(|&b| b == b'<').unwrap_or(text.len());
     let text = std::str::from_utf8(&text[..end])
         .map_err(|_| FileError::new(path, "ascii DataArray holds bytes that are not text"))?;
@@ -486,8 +590,9 @@ fn numbers<T: std::str::FromStr>(
         .collect()
 }
 
-pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
-    // Look at the start before reading a large file that is not XML.
+/// Checks that the file starts like XML before reading a large file that
+/// is not.
+fn check_start(path: &Path) -> Result<()> {
     let head = read_head(path, 4096)?;
     let lead = head
         .iter()
@@ -501,7 +606,87 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             "not a VTK XML file (no `<` tag)",
         ));
     }
-    let buf = read_all(path)?;
+    Ok(())
+}
+
+/// What the XML says about the volume and its chosen array.
+struct Parsed {
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    vt: VoxelType,
+    big: bool,
+    hs: usize,
+    compressed: bool,
+    /// The chosen DataArray's attributes, the offset after its tag, and
+    /// its line.
+    attrs: Attrs,
+    content: usize,
+    line: usize,
+    /// `<AppendedData>`: its encoding, the offset after its `_`, and the
+    /// offset of its tag.
+    appended: Option<(Option<String>, usize, usize)>,
+}
+
+impl Parsed {
+    fn header(&self) -> Header {
+        Header::of_grid(self.dims, self.vt, self.spacing)
+    }
+
+    fn format(&self) -> &str {
+        get(&self.attrs, "format").unwrap_or("ascii")
+    }
+
+    /// For an appended array: the AppendedData encoding and where in the
+    /// file the array's bytes begin (not yet checked against its length).
+    fn appended_at(&self, buf: &[u8], path: &Path) -> Result<(Encoding, u64)> {
+        let at = |line: usize, msg: String| FileError::at_line(path, line, msg);
+        let (enc, base, app_off) = self.appended.as_ref().ok_or_else(|| {
+            at(
+                self.line,
+                "format=\"appended\" but the file has no <AppendedData>".into(),
+            )
+        })?;
+        let off = get(&self.attrs, "offset")
+            .and_then(|o| o.trim().parse::<u64>().ok())
+            .ok_or_else(|| {
+                at(
+                    self.line,
+                    "an appended DataArray needs a numeric offset".into(),
+                )
+            })?;
+        let at_byte = (*base as u64)
+            .checked_add(off)
+            .ok_or_else(|| truncated(path))?;
+        let enc = match enc.as_deref() {
+            Some("raw") => Encoding::Raw,
+            Some("base64") => Encoding::Base64,
+            o => {
+                return Err(at(
+                    line_at(buf, *app_off),
+                    format!(
+                        "AppendedData encoding `{}` is not raw or base64",
+                        o.unwrap_or("")
+                    ),
+                ))
+            }
+        };
+        Ok((enc, at_byte))
+    }
+}
+
+/// Puts `len` compressed bytes from a payload offset into a buffer.
+type Fetch<'a> = dyn FnMut(u64, usize, &mut Vec<u8>) -> Result<()> + 'a;
+
+/// How `<AppendedData>` holds its bytes.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Encoding {
+    Raw,
+    Base64,
+}
+
+/// Parses the XML of `buf` (the whole file, or all of it up to the `_`
+/// that starts the appended data).
+fn parse(path: &Path, buf: &[u8]) -> Result<Parsed> {
     let start = buf
         .iter()
         .position(|b| !b.is_ascii_whitespace())
@@ -514,11 +699,11 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             "not a VTK XML file (no `<` tag)",
         ));
     }
-    let f = walk(&buf, path)?;
+    let f = walk(buf, path)?;
     let (vtk, vtk_off) = f
         .vtkfile
         .ok_or_else(|| FileError::new(path, "not a VTK XML file (no <VTKFile> tag)"))?;
-    let vtk_line = line_at(&buf, vtk_off);
+    let vtk_line = line_at(buf, vtk_off);
     let at = |line: usize, msg: String| FileError::at_line(path, line, msg);
     match get(&vtk, "type") {
         Some("ImageData") => {}
@@ -562,7 +747,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     let (image, image_off) = f
         .image
         .ok_or_else(|| FileError::new(path, "no <ImageData> element"))?;
-    let image_line = line_at(&buf, image_off);
+    let image_line = line_at(buf, image_off);
     let whole = get(&image, "WholeExtent")
         .ok_or_else(|| at(image_line, "ImageData has no WholeExtent".into()))?;
     let ext: Vec<i64> = numbers(whole, 6, "WholeExtent", image_line, path)?;
@@ -591,7 +776,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     match &f.pieces[..] {
         [] => return Err(FileError::new(path, "no <Piece> element")),
         [(piece, off)] => {
-            let line = &line_at(&buf, *off);
+            let line = &line_at(buf, *off);
             if let Some(e) = piece {
                 let pe: Vec<i64> = numbers(e, 6, "Extent", *line, path)?;
                 if pe != ext {
@@ -604,7 +789,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
         [_, (_, off), ..] => {
             return Err(at(
-                line_at(&buf, *off),
+                line_at(buf, *off),
                 format!(
                     "{} pieces: only single-piece files are read",
                     f.pieces.len()
@@ -620,7 +805,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         .find(|(a, _, _)| f.scalars.is_some() && get(a, "Name") == f.scalars.as_deref())
         .or(f.arrays.first())
         .ok_or_else(|| FileError::new(path, "PointData holds no DataArray"))?;
-    let (attrs, content, line) = (&chosen.0, chosen.1, line_at(&buf, chosen.2));
+    let (attrs, content, line) = (&chosen.0, chosen.1, line_at(buf, chosen.2));
     let tname = get(attrs, "type").unwrap_or("");
     let vt = voxel_type(tname).ok_or_else(|| {
         at(
@@ -638,11 +823,40 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             ));
         }
     }
+    Ok(Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        hs,
+        compressed,
+        attrs: attrs.clone(),
+        content,
+        line,
+        appended: f.appended,
+    })
+}
+
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    check_start(path)?;
+    let buf = read_all(path)?;
+    let p = parse(path, &buf)?;
+    let Parsed {
+        dims,
+        spacing,
+        vt,
+        big,
+        hs,
+        compressed,
+        content,
+        line,
+        ..
+    } = p;
+    let at = |line: usize, msg: String| FileError::at_line(path, line, msg);
     let n = crate::voxel_count(dims, path)?;
     let need = n * vt.size();
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
-    let format = get(attrs, "format").unwrap_or("ascii");
-    let samples = match format {
+    let samples = match p.format() {
         "ascii" => {
             let mut sink = Sink::new(dims, vt, false, path, opts)?;
             ascii(&buf[content..], &mut sink, vt, n, path)?;
@@ -650,45 +864,28 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
         "binary" => {
             let payload = base64(&buf[content..], path)?;
-            let p = plan(&payload, hs, big, compressed, need, &what, path)?;
+            let pl = plan(&payload, hs, big, compressed, need, &what, path)?;
             let mut sink = Sink::new(dims, vt, big, path, opts)?;
-            run(p, &mut sink, path)?;
+            run(pl, &mut sink, path)?;
             sink.finish(path)?
         }
         "appended" => {
-            let (enc, base, app_off) = f.appended.ok_or_else(|| {
-                at(
-                    line,
-                    "format=\"appended\" but the file has no <AppendedData>".into(),
-                )
-            })?;
-            let off = get(attrs, "offset")
-                .and_then(|o| o.trim().parse::<u64>().ok())
-                .ok_or_else(|| at(line, "an appended DataArray needs a numeric offset".into()))?;
-            let at_byte = (base as u64)
-                .checked_add(off)
-                .filter(|&a| a <= buf.len() as u64)
-                .ok_or_else(|| truncated(path))? as usize;
+            let (enc, at_byte) = p.appended_at(&buf, path)?;
+            if at_byte > buf.len() as u64 {
+                return Err(truncated(path));
+            }
+            let at_byte = at_byte as usize;
             let decoded;
-            let payload = match enc.as_deref() {
-                Some("raw") => &buf[at_byte..],
-                Some("base64") => {
+            let payload = match enc {
+                Encoding::Raw => &buf[at_byte..],
+                Encoding::Base64 => {
                     decoded = base64(&buf[at_byte..], path)?;
                     &decoded[..]
                 }
-                o => {
-                    return Err(at(
-                        line_at(&buf, app_off),
-                        format!(
-                            "AppendedData encoding `{}` is not raw or base64",
-                            o.unwrap_or("")
-                        ),
-                    ))
-                }
             };
-            let p = plan(payload, hs, big, compressed, need, &what, path)?;
+            let pl = plan(payload, hs, big, compressed, need, &what, path)?;
             let mut sink = Sink::new(dims, vt, big, path, opts)?;
-            run(p, &mut sink, path)?;
+            run(pl, &mut sink, path)?;
             sink.finish(path)?
         }
         o => {
@@ -699,4 +896,179 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
     };
     Ok(volume(dims, spacing, samples, path))
+}
+
+/// The start of the file up to and including the `_` after the first
+/// `<AppendedData ...>` tag, read in pieces; the whole file (and `true`)
+/// when there is none.
+fn read_xml(path: &Path) -> Result<(Vec<u8>, bool)> {
+    const PIECE: usize = 64 << 10;
+    const TAG: &[u8] = b"<AppendedData";
+    let (mut file, _) = open_file(path)?;
+    let mut buf = Vec::new();
+    let mut piece = vec![0u8; PIECE];
+    let mut found = None;
+    let mut searched: usize = 0;
+    loop {
+        let n = read_full(&mut file, &mut piece).map_err(|e| FileError::io(path, &e))?;
+        if n == 0 {
+            return Ok((buf, true));
+        }
+        buf.extend_from_slice(&piece[..n]);
+        if found.is_none() {
+            found = find(&buf, searched.saturating_sub(TAG.len()), TAG);
+            searched = buf.len();
+        }
+        if let Some(lt) = found {
+            let mut pos = lt;
+            // Incomplete (or broken) until it parses; read on.
+            if let Ok(Some(tag)) = parse_tag(&buf, lt, &mut pos, path) {
+                let mut i = tag.end;
+                while i < buf.len() && buf[i].is_ascii_whitespace() {
+                    i += 1;
+                }
+                if i < buf.len() {
+                    buf.truncate(i + 1);
+                    return Ok((buf, false));
+                }
+            }
+        }
+    }
+}
+
+/// The XML (see [`read_xml`]) and what it says; when the start of the file
+/// does not parse alone (an `<AppendedData` inside a comment, say), the
+/// whole file.
+fn parse_start(path: &Path) -> Result<(Vec<u8>, Parsed)> {
+    check_start(path)?;
+    let (buf, whole) = read_xml(path)?;
+    match parse(path, &buf) {
+        Ok(p) if whole || p.format() != "appended" || p.appended.is_some() => Ok((buf, p)),
+        Err(e) if whole => Err(e),
+        _ => {
+            let buf = read_all(path)?;
+            let p = parse(path, &buf)?;
+            Ok((buf, p))
+        }
+    }
+}
+
+/// The XML's dims, type and spacing; appended data are not read.
+pub(crate) fn header(path: &Path) -> Result<Header> {
+    Ok(parse_start(path)?.1.header())
+}
+
+/// The box `[lo, hi)`, with the same checks as [`read`]. Appended raw
+/// data are read from the file: uncompressed, row by row at their offsets;
+/// zlib-compressed, only the blocks that hold a part of the box are read
+/// and inflated (so a corrupt block outside the box goes unnoticed; every
+/// size in the headers is still checked). Not streaming: inline (`binary`,
+/// base64) and appended base64 data are decoded whole in memory first, and
+/// `ascii` data are parsed from the whole XML in memory — VTK writes these
+/// only for small files.
+pub(crate) fn read_box(
+    path: &Path,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    opts: &ReadOptions,
+) -> Result<(Header, Samples)> {
+    let (buf, p) = parse_start(path)?;
+    let (dims, vt, big, hs, compressed) = (p.dims, p.vt, p.big, p.hs, p.compressed);
+    let region = Region::new(path, dims, lo, hi, vt)?;
+    let n = crate::voxel_count(dims, path)?;
+    let need = n * vt.size();
+    let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
+    // Runs a binary payload in memory into the sink.
+    let from_memory = |payload: &[u8], sink: &mut BoxSink| -> Result<()> {
+        let len = payload.len() as u64;
+        match layout(
+            &mut head_of(payload),
+            len,
+            hs,
+            big,
+            compressed,
+            need,
+            &what,
+            path,
+        )? {
+            Layout::Plain(at) => sink.push(&payload[at as usize..at as usize + need]),
+            Layout::Blocks(blocks, biggest) => {
+                let mut fetch = |s: u64, n: usize, into: &mut Vec<u8>| {
+                    into.clear();
+                    into.extend_from_slice(&payload[s as usize..s as usize + n]);
+                    Ok(())
+                };
+                run_box(&blocks, biggest, &mut fetch, sink, path)?;
+            }
+        }
+        Ok(())
+    };
+    let mut sink;
+    match p.format() {
+        "ascii" => {
+            sink = BoxSink::new(region, vt, false, path, opts)?;
+            ascii(&buf[p.content..], &mut sink, vt, n, path)?;
+        }
+        "binary" => {
+            let payload = base64(&buf[p.content..], path)?;
+            sink = BoxSink::new(region, vt, big, path, opts)?;
+            from_memory(&payload, &mut sink)?;
+        }
+        "appended" => {
+            let (enc, at_byte) = p.appended_at(&buf, path)?;
+            let (mut file, file_len) = open_file(path)?;
+            if at_byte > file_len {
+                return Err(truncated(path));
+            }
+            let io = |e: std::io::Error| FileError::io(path, &e);
+            if enc == Encoding::Base64 {
+                file.seek(SeekFrom::Start(at_byte)).map_err(io)?;
+                let mut text = Vec::new();
+                file.read_to_end(&mut text).map_err(io)?;
+                let payload = base64(&text, path)?;
+                drop(text);
+                sink = BoxSink::new(region, vt, big, path, opts)?;
+                from_memory(&payload, &mut sink)?;
+            } else {
+                let len = file_len - at_byte;
+                let mut fetch = |s: u64, n: usize, into: &mut Vec<u8>| -> Result<()> {
+                    file.seek(SeekFrom::Start(at_byte + s)).map_err(io)?;
+                    into.clear();
+                    let got = (&mut file).take(n as u64).read_to_end(into).map_err(io)?;
+                    if got < n {
+                        return Err(truncated(path));
+                    }
+                    Ok(())
+                };
+                let mut head = |n: usize| {
+                    let mut h = Vec::new();
+                    fetch(0, n.min(len as usize), &mut h)?;
+                    Ok(h)
+                };
+                let lay = layout(&mut head, len, hs, big, compressed, need, &what, path)?;
+                sink = BoxSink::new(region, vt, big, path, opts)?;
+                match lay {
+                    Layout::Plain(at) => {
+                        let part = Part {
+                            file: path.to_path_buf(),
+                            offset: at_byte + at,
+                            len: need as u64,
+                        };
+                        read_parts(&[part], &mut sink)?;
+                    }
+                    Layout::Blocks(blocks, biggest) => {
+                        run_box(&blocks, biggest, &mut fetch, &mut sink, path)?;
+                    }
+                }
+            }
+        }
+        o => {
+            return Err(FileError::at_line(
+                path,
+                p.line,
+                format!("DataArray format `{o}` is not ascii, binary or appended"),
+            ))
+        }
+    }
+    Ok((p.header(), sink.finish(path)?))
 }
