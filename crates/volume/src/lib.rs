@@ -3,6 +3,10 @@
 //! dims in the name), the stored values kept as read, their statistics and
 //! histogram, and the normalisation to densities in `[0, 1]` that DESIGN.md
 //! fixes: `d = clamp((v − lo)/(hi − lo), 0, 1)`.
+//!
+//! For distributed runs, [`read_header`] gives the dims without the data,
+//! and [`read_volume_box`] reads one brick (plus ghost voxels) with memory
+//! proportional to the brick, not the whole volume.
 
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
