@@ -10,7 +10,7 @@ use tvr_render_cpu::{Field, MinMax, Options, Shading};
 use tvr_scene::{density_histogram, Scene};
 use tvr_slicing::Plan;
 use tvr_transfer::TransferFunction;
-use tvr_volume::{Densities, Samples};
+use tvr_volume::{read_header, read_volume_box, Densities, ReadOptions, Samples};
 
 /// The communicator of this run.
 pub enum World {
@@ -72,7 +72,7 @@ pub struct RankData {
     pub minmax: MinMax,
 }
 
-/// Densities of voxels `[lo, hi)` of a full grid.
+/// Densities of voxels `[lo, hi)` of a grid.
 fn crop(d: &Densities, lo: [usize; 3], hi: [usize; 3]) -> Densities {
     let [nx, ny, _] = d.dims;
     let dims = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
@@ -86,21 +86,43 @@ fn crop(d: &Densities, lo: [usize; 3], hi: [usize; 3]) -> Densities {
     Densities { dims, data }
 }
 
-/// Reads and classifies this rank's share of `scene`. Statistics every
-/// rank must agree on (the normalisation range, the automatic curves'
-/// histogram) are taken over owned voxels and combined over all ranks.
+/// Reads and classifies this rank's share of `scene`: only its held voxels
+/// (brick and ghosts) are read. Statistics every rank must agree on (the
+/// normalisation range, the automatic curves' histogram) are taken over
+/// owned voxels and combined over all ranks.
 pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
-    let volume = scene.read_volume()?;
-    let full_dims = volume.dims;
-    let size = volume.normalised_size();
+    let header = read_header(&scene.volume)?;
+    let full_dims = header.dims;
+    let m = header.extent.iter().cloned().fold(0.0f64, f64::max);
+    let size = if m > 0.0 { header.extent.map(|e| e / m) } else { [1.0; 3] };
     let layout = Layout::new(scene.render.decomposition, comm.size(), full_dims, size);
-    let (olo, ohi) = layout.owned(comm.rank());
-    let range = match (scene.range, &volume.samples) {
+    let rank = comm.rank();
+    let (hlo, hhi) = layout.held(rank);
+    // With `flipped`, held z-range [a, b) of the mirrored volume is
+    // [n − b, n − a) of the file.
+    let nz = full_dims[2];
+    let (mut flo, mut fhi) = (hlo, hhi);
+    if scene.flipped {
+        (flo[2], fhi[2]) = (nz - hhi[2], nz - hlo[2]);
+    }
+    let sub = read_volume_box(&scene.volume, flo, fhi, &ReadOptions::default())?;
+    let mut held = sub.volume;
+    if scene.flipped {
+        held.flip_z();
+    }
+    held.stats()?; // a NaN or infinite voxel is an error naming the file
+    // Owned voxels, in the held box's own indices.
+    let (olo, ohi) = layout.owned(rank);
+    let (olo, ohi) = (
+        std::array::from_fn::<usize, 3, _>(|a| olo[a].max(hlo[a]) - hlo[a]),
+        std::array::from_fn::<usize, 3, _>(|a| ohi[a].max(hlo[a]) - hlo[a]),
+    );
+    let range = match (scene.range, &held.samples) {
         (Some(r), _) => r,
         (None, Samples::U8(_)) => (0.0, 255.0),
         (None, s) => {
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            let [nx, ny, _] = full_dims;
+            let [nx, ny, _] = held.dims;
             for k in olo[2]..ohi[2] {
                 for j in olo[1]..ohi[1] {
                     for i in olo[0]..ohi[0] {
@@ -110,23 +132,16 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
                     }
                 }
             }
-            volume.stats()?; // NaN or infinite voxels are errors
             comm.all_min_max(lo, hi)
         }
     };
-    let full = volume.densities(Some(range))?;
-    drop(volume);
-    let (hlo, hhi) = layout.held(comm.rank());
+    let densities = held.densities(Some(range))?;
+    drop(held);
     let transfer = scene.transfer_function(|| {
-        let mut hist = density_histogram(&crop(&full, olo, ohi).data);
+        let mut hist = density_histogram(&crop(&densities, olo, ohi).data);
         comm.all_sum(&mut hist);
         hist
     })?;
-    let densities = if hlo == [0; 3] && hhi == full_dims {
-        full
-    } else {
-        crop(&full, hlo, hhi)
-    };
     let field = Field {
         data: &densities.data,
         dims: densities.dims,
