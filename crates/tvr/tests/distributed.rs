@@ -202,3 +202,143 @@ fn random_scenes_with_the_light_on_both_sides() {
         check_scene(&format!("random{seed}"), &scene, &view, &[2, 3, 4], &["direct"]);
     }
 }
+
+fn mpirun(ranks: usize) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args(["-np", &ranks.to_string(), "--oversubscribe"])
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .arg(tvr());
+    c
+}
+
+/// Processes whose environment says they are MPI rank `rank` of a job
+/// started by the mpirun with pid `parent`.
+fn rank_pids(parent: u32, rank: usize) -> Vec<u32> {
+    let mut out = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in dir.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        // Field 4 of stat is the parent pid (after the parenthesised name).
+        let ppid = stat
+            .rsplit(')')
+            .next()
+            .and_then(|r| r.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid != Some(parent) {
+            continue;
+        }
+        let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+        let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+        if env.split(|&b| b == 0).any(|v| v == want.as_bytes()) {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_killed_rank_ends_the_job_within_10_s_without_output() {
+    let out = tmp("killed.png");
+    let _ = std::fs::remove_file(&out);
+    let mut child = mpirun(3)
+        .args(["render", "synthetic:160x160x160", "-o"])
+        .arg(&out)
+        .args(["--slices", "4000", "--threads", "1"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until rank 1 runs, then let it work a moment.
+    let t0 = std::time::Instant::now();
+    let victim = loop {
+        if let Some(&p) = rank_pids(child.id(), 1).first() {
+            break p;
+        }
+        assert!(t0.elapsed().as_secs() < 20, "rank 1 never started");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    assert!(child.try_wait().unwrap().is_none(), "the frame ended before the kill");
+    let killed = std::time::Instant::now();
+    Command::new("kill").args(["-9", &victim.to_string()]).status().unwrap();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(killed.elapsed().as_secs() < 15, "the job still runs 15 s after the kill");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let ended = killed.elapsed().as_secs_f64();
+    let mut err = String::new();
+    use std::io::Read;
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    eprintln!("job ended {ended:.2} s after the kill; mpirun said: {}", err.trim());
+    assert!(ended <= 10.0, "ended {ended:.1} s after the kill");
+    assert!(!status.success());
+    assert!(err.contains("rank 1"), "the message names the rank: {err}");
+    assert!(!out.exists(), "no output after a failed frame");
+}
+
+#[test]
+fn a_rank_with_a_short_brick_file_ends_the_job_naming_rank_and_file() {
+    // A seed descriptor over two data files; the second, holding the upper
+    // z half, is short. With two ranks split along z only the upper brick
+    // needs it.
+    let dir = tmp("short-brick");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (nx, ny, nz) = (8usize, 8usize, 16usize);
+    let half = nx * ny * nz / 2;
+    std::fs::write(dir.join("a.raw"), vec![100u8; half]).unwrap();
+    std::fs::write(dir.join("b.raw"), vec![200u8; half - 10]).unwrap();
+    std::fs::write(
+        dir.join("v.volume"),
+        format!("width={nx}\nheight={ny}\ndepth={nz}\nsizex=0.5\nsizey=0.5\nsizez=1\nvoxeltype=unsigned-char\na.raw\nb.raw\n"),
+    )
+    .unwrap();
+    let out = dir.join("out.png");
+    let t = std::time::Instant::now();
+    let o = mpirun(2)
+        .arg("render")
+        .arg(dir.join("v.volume"))
+        .arg("-o")
+        .arg(&out)
+        .args(["--decomposition", "objdiv", "--width", "32", "--height", "32"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    eprintln!("{:.2} s: {}", t.elapsed().as_secs_f64(), err.trim());
+    assert!(!o.status.success());
+    assert!(t.elapsed().as_secs() <= 10);
+    assert!(err.contains("tvr: rank 1 of 2: error:"), "names the rank: {err}");
+    assert!(err.contains("b.raw") || err.contains("v.volume"), "names the file: {err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
+    let peak = |n: usize| -> Vec<f64> {
+        let o = mpirun(n)
+            .arg("bench")
+            .arg(data("visible_human_female_ct_head/vhf.cfg"))
+            .args(["--frames", "1", "--json", "--decomposition", "objdiv", "--width", "64", "--height", "64"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8_lossy(&o.stdout);
+        let key = "\"peak_memory_kib_per_rank\": [";
+        let start = text.find(key).expect("peak memory in the JSON") + key.len();
+        let list = &text[start..start + text[start..].find(']').unwrap()];
+        list.split(',').map(|v| v.trim().parse::<f64>().unwrap()).collect()
+    };
+    let one = peak(1)[0];
+    let four = peak(4);
+    let worst = four.iter().cloned().fold(0.0, f64::max);
+    eprintln!("VmHWM: 1 rank {one} KiB; 4 ranks {four:?} KiB; ratio {:.3}", worst / one);
+    assert_eq!(four.len(), 4);
+    assert!(worst <= 0.4 * one, "4-rank peak {worst} KiB vs 1-rank {one} KiB");
+}
