@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Runs every test of translucentvr: the Cargo workspace (unit tests, readers
+# on the real data in ../shared/data, the renderer against its reference,
+# the command line, distributed frames under mpirun) and the launcher on a
+# real one-node SLURM cluster started on this host (as root). Ends with one
+# line `tests: N passed, N failed`.
+set -uo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+"$root/scripts/setup.sh" || { echo "tests: 0 passed, 1 failed"; exit 1; }
+[ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
+if [ ! -d "$root/../shared/data" ]; then
+    echo "test: ../shared/data is missing; the tests read the real data sets there" >&2
+    echo "tests: 0 passed, 1 failed"
+    exit 1
+fi
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+
+log=$(mktemp)
+cargo test --release --workspace 2>&1 | tee "$log"
+cargo_status=${PIPESTATUS[0]}
+read -r passed failed < <(awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+     END { print p + 0, f + 0 }' "$log")
+[ "$cargo_status" -eq 0 ] || failed=$((failed + 1))
+
+slurm_status=0
+if [ "$(id -u)" -eq 0 ]; then
+    cargo build --release -p tvr >/dev/null 2>&1
+    TVR="$root/target/release/tvr" "$root/tests-slurm/run.sh" 2>&1 | tee "$log"
+    slurm_status=${PIPESTATUS[0]}
+    read -r sp sf < <(grep -E '^[0-9]+ passed, [0-9]+ failed' "$log" | tail -1 | awk '{ print $1, $3 }')
+    passed=$((passed + ${sp:-0}))
+    failed=$((failed + ${sf:-0}))
+    [ "$slurm_status" -eq 0 ] || [ "${sf:-0}" -gt 0 ] || failed=$((failed + 1))
+else
+    echo "test: not root, so the SLURM cluster tests (tests-slurm/run.sh) were not run" >&2
+fi
+rm -f "$log"
+echo "tests: $passed passed, $failed failed"
+[ "$cargo_status" -eq 0 ] && [ "$slurm_status" -eq 0 ]
