@@ -41,7 +41,7 @@ j = json.loads(sys.stdin.read())
 print("%.2f fps; %.0f/%.0f/%.0f ms; %.2f MB" % (j["fps"], j["pass1_ms"], j["pass2_ms"], j["pass3_ms"], j["bytes_sent_per_frame"] / 1e6))
 ' <<<"$json")
         cells+=("$cell")
-        [ -n "$res" ] || res=$("$tvr" info "$scene" --json | python3 -c 'import json,sys; d=json.load(sys.stdin)["dims"]; print("%dx%dx%d" % tuple(d))')
+        [ -n "$res" ] || res=$(python3 -c 'import json,sys; d=json.loads(sys.stdin.read())["dims"]; print("%dx%dx%d" % tuple(d))' <<<"$json")
     done
     printf '%-26s %-14s %s | %s | %s\n' "$name ($decomp)" "$res" "${cells[0]}" "${cells[1]}" "${cells[2]}"
 done

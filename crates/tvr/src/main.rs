@@ -469,6 +469,7 @@ fn cmd_bench(
     if json {
         let mut j = serde_json::json!({
             "scene": path.display().to_string(),
+            "dims": data.full_dims,
             "fps": 1e3 / med,
             "ms_per_frame": med,
             "ms_min": lo,
