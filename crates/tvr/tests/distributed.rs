@@ -199,7 +199,13 @@ fn random_scenes_with_the_light_on_both_sides() {
         (23, vec!["--azimuth", "-35", "--elevation", "-20", "--light-world", "0.3,0.4,-1"]),
     ] {
         let scene = random_scene(seed);
-        check_scene(&format!("random{seed}"), &scene, &view, &[2, 3, 4], &["direct"]);
+        check_scene(
+            &format!("random{seed}"),
+            &scene,
+            &view,
+            &[1, 2, 3, 4],
+            &["direct", "radixk", "reduce"],
+        );
     }
 }
 
