@@ -69,19 +69,25 @@ impl<'a> Field<'a> {
         let mut step = [0usize; 3];
         let mut f = [0f64; 3];
         for a in 0..3 {
-            // floor(x) for x ≥ −1 without a libm call.
-            let fl = (x[a] + 1.0) as isize - 1;
+            // floor(x) for x ≥ −1: truncation after a shift by one. Clamp
+            // first so the conversion is a plain one (x is finite: owned
+            // samples lie within [−½, n − ½]).
+            let shifted = (x[a] + 1.0).clamp(0.0, self.global[a] as f64);
+            // SAFETY: `shifted` is finite and within [0, n], so it fits.
+            let fl = unsafe { shifted.to_int_unchecked::<i64>() } - 1;
             f[a] = x[a] - fl as f64;
-            let last = self.global[a] as isize - 1;
-            let i0 = fl.clamp(0, last) as usize;
-            let i1 = (fl + 1).clamp(0, last) as usize;
+            let last = self.global[a] as i64 - 1;
+            let i0 = fl.max(0) as usize;
+            let i1 = (fl + 1).min(last) as usize;
             base += (i0 - self.origin[a]) * stride[a];
             step[a] = (i1 - i0) * stride[a];
         }
         // One bounds check for all eight neighbours.
         let cell = &self.data[base..=base + step[0] + step[1] + step[2]];
-        let at = |o: usize| cell[o] as f64;
         let (sx, sy, sz) = (step[0], step[1], step[2]);
+        // SAFETY: every offset is at most sx + sy + sz, the last index of
+        // `cell`, checked just above.
+        let at = |o: usize| unsafe { *cell.get_unchecked(o) } as f64;
         let lerp = |a: f64, b: f64, t: f64| a + t * (b - a);
         let c00 = lerp(at(0), at(sx), f[0]);
         let c10 = lerp(at(sy), at(sx + sy), f[0]);
