@@ -63,7 +63,8 @@ impl From<&tvr_scene::Light> for Shading {
 
 /// The part of the volume a rank renders, as the texture coordinates it
 /// owns: `u ∈ [lo, hi)` per axis, closed at `hi` where `hi_closed`, so a
-/// sample on a face shared by two regions is drawn exactly once.
+/// sample on a face shared by two regions is drawn exactly once (the passes
+/// test it in voxel units, `u·n − ½`, one expression on every rank).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Region {
     /// Lowest owned texture coordinate per axis.
@@ -91,14 +92,6 @@ impl Region {
     /// The slices of a plan with `n` slices this region draws.
     pub fn slice_range(&self, n: usize) -> std::ops::Range<usize> {
         self.slices.0.min(n)..self.slices.1.min(n)
-    }
-
-    /// Does the region own texture coordinate `u`?
-    #[inline]
-    pub fn owns(&self, u: DVec3) -> bool {
-        (0..3).all(|a| {
-            u[a] >= self.lo[a] && (u[a] < self.hi[a] || (self.hi_closed[a] && u[a] <= self.hi[a]))
-        })
     }
 
     /// The region's box in world space, for a volume of size `s`:

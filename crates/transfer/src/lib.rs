@@ -162,18 +162,6 @@ impl TransferFunction {
         ]
     }
 
-    /// Reads the four curve files R, G, B, A.
-    pub fn read(paths: [&Path; 4]) -> Result<TransferFunction> {
-        Ok(TransferFunction {
-            curves: [
-                Curve::read(paths[0])?,
-                Curve::read(paths[1])?,
-                Curve::read(paths[2])?,
-                Curve::read(paths[3])?,
-            ],
-        })
-    }
-
     /// The automatic transfer function for a volume given without curves,
     /// from the histogram `hist` of its densities over `[0, 1]` (equal bins).
     ///
