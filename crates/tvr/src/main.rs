@@ -5,6 +5,7 @@
 mod demo;
 mod output;
 mod ranks;
+mod serve;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -65,6 +66,19 @@ enum Command {
         /// and from memory) and quote the renderer as a fraction of it.
         #[arg(long)]
         ceiling: bool,
+        #[command(flatten)]
+        flags: SceneFlags,
+    },
+    /// Serve the interactive viewer to a web browser; prints its URL.
+    Serve {
+        /// A seed 9-line config, a TOML scene, or a volume file.
+        scene: PathBuf,
+        /// Port to listen on (0: any free port).
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// Address to listen on.
+        #[arg(long, default_value = "127.0.0.1")]
+        bind: std::net::IpAddr,
         #[command(flatten)]
         flags: SceneFlags,
     },
@@ -240,6 +254,12 @@ fn run(cmd: Command, comm: &dyn Comm) -> Result<()> {
             flags,
         } => cmd_bench(&scene, frames, json, ceiling, &flags, comm),
         Command::Demo { output, flags } => cmd_demo(&output, &flags, comm),
+        Command::Serve {
+            scene,
+            port,
+            bind,
+            flags,
+        } => serve::run(&scene, &flags, port, bind, comm),
     }
 }
 
