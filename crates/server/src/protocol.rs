@@ -266,8 +266,9 @@ pub struct PreviewPolicy {
     pub slice_divisor: usize,
     /// The light buffer is divided by this.
     pub shadow_divisor: usize,
-    /// Milliseconds without input after which the full-quality frame is
-    /// rendered.
+    /// Milliseconds without input after a preview after which the
+    /// full-quality frame is rendered anyway (the page itself asks for it
+    /// when input ends: this covers a page that never says so).
     pub idle_ms: u64,
 }
 
@@ -277,7 +278,7 @@ impl Default for PreviewPolicy {
             max_side: 256,
             slice_divisor: 4,
             shadow_divisor: 2,
-            idle_ms: 100,
+            idle_ms: 600,
         }
     }
 }

@@ -8,7 +8,8 @@
 //
 // Every change sends the whole state (view and curves) to the server, which
 // renders only the newest; `preview: true` while input goes on (reduced
-// quality), `false` when it ends. Frames arrive as binary messages: a u32
+// quality), `false` when it ends (the button or key is released, the wheel
+// has been quiet for 150 ms, a slider is let go). Frames arrive as binary messages: a u32
 // header length, a JSON header, then a JPEG (preview) or PNG (full) image.
 'use strict';
 (() => {
@@ -246,9 +247,15 @@
     { passive: false }
   );
 
+  // Input without an end event of its own (the wheel) ends when it has
+  // been quiet this long.
+  const QUIET_MS = 150;
+  let quiet = null;
   function zoom(factor, preview) {
     tvr.view.distance = clamp(tvr.view.distance * factor, 0.05, 50);
     sendView(preview);
+    clearTimeout(quiet);
+    if (preview) quiet = setTimeout(() => sendView(false), QUIET_MS);
   }
 
   // ---- keys ---------------------------------------------------------------
@@ -257,11 +264,11 @@
     switch (e.key) {
       case 'w':
       case 'W':
-        zoom(1 / 1.08, true);
+        zoom(1 / 1.08, e.repeat);
         break;
       case 's':
       case 'S':
-        zoom(1.08, true);
+        zoom(1.08, e.repeat);
         break;
       case ' ':
         e.preventDefault();
@@ -288,7 +295,8 @@
   document.addEventListener('keyup', (e) => {
     if (!tvr.view) return;
     if (e.key === ' ') e.preventDefault();
-    if ('wWsS'.includes(e.key)) sendView(false);
+    // After held keys (repeats were previews), the full-quality frame.
+    if ('wWsS'.includes(e.key) && tvr.lastInput.preview) sendView(false);
   });
 
   function saveCurves() {

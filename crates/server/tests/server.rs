@@ -91,6 +91,7 @@ fn start(name: &str, delay_ms: u64) -> (Arc<Server>, Arc<Mutex<Vec<Request>>>, P
         store: CurveStore::for_scene(&dir.join("x.toml"), None, curves(0.5)),
         preview: PreviewPolicy {
             max_side: 16,
+            idle_ms: 100,
             ..PreviewPolicy::default()
         },
         handle_signals: false,
