@@ -3,7 +3,8 @@
 // from the last input to the full-quality frame.
 //
 //   node tests-web/bench.js [--scene CFG] [--tvr BIN] [--seconds 5] [--rate 60]
-//                           [--trials 3] [--json] [-- extra tvr serve flags]
+//                           [--trials 3] [--json] [--shot FILE.png]
+//                           [-- extra tvr serve flags]
 //
 // Defaults: the seed's CT head (../shared/data/seed_format/cthead/cthead.cfg)
 // at 512 × 512, a 5 s left-drag at 60 input events per second, then 3 stops
@@ -31,7 +32,7 @@ function args() {
       o.extra = a.slice(i + 1);
       break;
     } else if (k === '--json') o.json = true;
-    else if (['--tvr', '--scene'].includes(k)) o[k.slice(2)] = a[++i];
+    else if (['--tvr', '--scene', '--shot'].includes(k)) o[k.slice(2)] = a[++i];
     else if (['--seconds', '--rate', '--trials'].includes(k)) o[k.slice(2)] = Number(a[++i]);
     else {
       console.error(`bench.js: unknown argument ${k}`);
@@ -137,6 +138,7 @@ async function drag(page, seconds, rate) {
       last_input_to_full_frame_ms: stops,
       last_input_to_full_frame_ms_median: median(stops),
     };
+    if (o.shot) await page.screenshot({ path: o.shot });
     if (o.json) {
       console.log(JSON.stringify(result, null, 2));
     } else {

@@ -2,8 +2,10 @@
 # Browser tests of the viewer: builds `tvr`, starts a real `tvr serve` on a
 # copy of the seed's nucleon (so P can write its curve files), runs the
 # Playwright tests in headless Chromium, keeps screenshots in
-# tests-web/out/screenshots/, stops the server and ends with
-# `N passed, N failed` (non-zero exit on any failure).
+# tests-web/out/<pass>/screenshots/, stops the server and ends with
+# `N passed, N failed` (non-zero exit on any failure). Two passes: one
+# process, then (where mpirun exists; TVR_WEB_MPI=0 skips it) two ranks
+# under `mpirun -np 2`, rank 0 serving.
 #
 # Installs what is missing: Debian's chromium (apt-get, as root) and the
 # npm package playwright-core (npm ci in tests-web/).
@@ -34,7 +36,7 @@ fi
 (cd "$ROOT" && cargo build --release -p tvr) >&2 || fail "cargo build --release -p tvr failed"
 TVR=$ROOT/target/release/tvr
 
-WORK=$(mktemp -d /tmp/tvr-tests-web.XXXXXX)
+WORKS=()
 SERVER_PID=
 cleanup() {
   if [ -n "$SERVER_PID" ] && kill -0 "$SERVER_PID" 2>/dev/null; then
@@ -42,52 +44,83 @@ cleanup() {
     for _ in $(seq 50); do kill -0 "$SERVER_PID" 2>/dev/null || break; sleep 0.1; done
     kill -9 "$SERVER_PID" 2>/dev/null
   fi
-  rm -rf "$WORK"
+  for w in "${WORKS[@]}"; do rm -rf "$w"; done
 }
 trap cleanup EXIT
+rm -rf "$OUT" && mkdir -p "$OUT"
+PASSED=0
+FAILED=0
+ok() { echo "ok - $*"; PASSED=$((PASSED + 1)); }
+no() { echo "FAIL - $*"; FAILED=$((FAILED + 1)); }
 
-cp "$NUCLEON"/* "$WORK"/ && chmod -R u+w "$WORK" || fail "could not copy the nucleon scene"
-rm -rf "$OUT" && mkdir -p "$OUT/screenshots"
-"$TVR" serve "$WORK/nucleon.cfg" --port 0 >"$OUT/server.stdout" 2>"$OUT/server.stderr" &
-SERVER_PID=$!
-URL=
-for _ in $(seq 600); do
-  URL=$(grep -m1 '^http://' "$OUT/server.stdout" 2>/dev/null || true)
-  [ -n "$URL" ] && break
-  kill -0 "$SERVER_PID" 2>/dev/null || fail "tvr serve exited: $(cat "$OUT/server.stderr")"
-  sleep 0.1
-done
-[ -n "$URL" ] || fail "tvr serve printed no URL in 60 s"
-LINES=$(wc -l <"$OUT/server.stdout")
-echo "tests-web: server at ${URL%%\?*} (pid $SERVER_PID)" >&2
-
-TVR_URL=$URL TVR_SCENE_DIR=$WORK OUT=$OUT node "$HERE/viewer.test.js" | tee "$OUT/tests.log" | grep -v ' passed, .* failed$'
-read -r PASSED FAILED < <(node -e 'const r=require(process.argv[1]);console.log(r.passed,r.failed)' "$OUT/results.json" 2>/dev/null || echo "0 1")
-
-# The server's own part: still running after every test, one line printed.
-if kill -0 "$SERVER_PID" 2>/dev/null; then
-  echo "ok - the server is still running after the tests"; PASSED=$((PASSED + 1))
-else
-  echo "FAIL - the server died during the tests: $(tail -5 "$OUT/server.stderr")"; FAILED=$((FAILED + 1))
-fi
-if [ "$LINES" = 1 ] && [ "$(wc -l <"$OUT/server.stdout")" = 1 ]; then
-  echo "ok - tvr serve printed exactly one line, the URL"; PASSED=$((PASSED + 1))
-else
-  echo "FAIL - tvr serve printed $(wc -l <"$OUT/server.stdout") lines on stdout"; FAILED=$((FAILED + 1))
-fi
-kill "$SERVER_PID" 2>/dev/null
-for _ in $(seq 50); do kill -0 "$SERVER_PID" 2>/dev/null || break; sleep 0.1; done
-if kill -0 "$SERVER_PID" 2>/dev/null; then
-  echo "FAIL - the server did not stop within 5 s of SIGTERM"; FAILED=$((FAILED + 1))
-else
-  wait "$SERVER_PID"; RC=$?
-  if [ "$RC" = 0 ]; then
-    echo "ok - the server stopped cleanly on SIGTERM"; PASSED=$((PASSED + 1))
-  else
-    echo "FAIL - the server exited with $RC on SIGTERM"; FAILED=$((FAILED + 1))
+# One pass: `pass NAME RANKS LAUNCHER…` serves a fresh copy of the nucleon
+# with `LAUNCHER… tvr serve`, runs the browser tests, then stops it.
+pass() {
+  local name=$1 ranks=$2
+  shift 2
+  local work out url lines rc
+  work=$(mktemp -d /tmp/tvr-tests-web.XXXXXX)
+  WORKS+=("$work")
+  out=$OUT/$name
+  mkdir -p "$out/screenshots"
+  cp "$NUCLEON"/* "$work"/ && chmod -R u+w "$work" || { no "$name: could not copy the nucleon scene"; return; }
+  "$@" "$TVR" serve "$work/nucleon.cfg" --port 0 >"$out/server.stdout" 2>"$out/server.stderr" &
+  SERVER_PID=$!
+  url=
+  for _ in $(seq 600); do
+    url=$(grep -m1 '^http://' "$out/server.stdout" 2>/dev/null || true)
+    [ -n "$url" ] && break
+    kill -0 "$SERVER_PID" 2>/dev/null || break
+    sleep 0.1
+  done
+  if [ -z "$url" ]; then
+    no "$name: tvr serve printed no URL: $(tail -5 "$out/server.stderr")"
+    return
   fi
+  lines=$(wc -l <"$out/server.stdout")
+  echo "tests-web: $name: server at ${url%%\?*} (pid $SERVER_PID)" >&2
+  TVR_URL=$url TVR_SCENE_DIR=$work TVR_RANKS=$ranks OUT=$out node "$HERE/viewer.test.js" |
+    tee "$out/tests.log" | grep -v ' passed, .* failed$' | sed "s/^\(ok\|FAIL\) - /\1 - $name: /"
+  local p f
+  read -r p f < <(node -e 'const r=require(process.argv[1]);console.log(r.passed,r.failed)' "$out/results.json" 2>/dev/null || echo "0 1")
+  PASSED=$((PASSED + p))
+  FAILED=$((FAILED + f))
+  # The server's own part: still running after every test, one line printed.
+  if kill -0 "$SERVER_PID" 2>/dev/null; then
+    ok "$name: the server is still running after the tests"
+  else
+    no "$name: the server died during the tests: $(tail -5 "$out/server.stderr")"
+  fi
+  if [ "$lines" = 1 ] && [ "$(wc -l <"$out/server.stdout")" = 1 ]; then
+    ok "$name: tvr serve printed exactly one line, the URL"
+  else
+    no "$name: tvr serve printed $(wc -l <"$out/server.stdout") lines on stdout"
+  fi
+  kill "$SERVER_PID" 2>/dev/null
+  for _ in $(seq 100); do kill -0 "$SERVER_PID" 2>/dev/null || break; sleep 0.1; done
+  if kill -0 "$SERVER_PID" 2>/dev/null; then
+    no "$name: the server did not stop within 10 s of SIGTERM"
+  else
+    wait "$SERVER_PID"
+    rc=$?
+    # One process ends cleanly (0); mpirun reports its ranks' signal.
+    if [ "$rc" = 0 ] || [ "$ranks" != 1 ]; then
+      ok "$name: the server stopped on SIGTERM (exit $rc)"
+    else
+      no "$name: the server exited with $rc on SIGTERM"
+    fi
+  fi
+  SERVER_PID=
+  echo "tests-web: $name: screenshots in $out/screenshots" >&2
+}
+
+pass one-rank 1 env
+if [ "${TVR_WEB_MPI:-1}" != 0 ] && command -v mpirun >/dev/null 2>&1; then
+  pass mpirun-2 2 env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 \
+    OMPI_MCA_rmaps_base_oversubscribe=1 OMPI_MCA_mpi_yield_when_idle=1 \
+    mpirun -np 2 --oversubscribe
+else
+  echo "tests-web: no mpirun (or TVR_WEB_MPI=0): the two-rank pass is skipped" >&2
 fi
-SERVER_PID=
-echo "tests-web: screenshots in $OUT/screenshots" >&2
 echo "$PASSED passed, $FAILED failed"
 [ "$FAILED" = 0 ]

@@ -2,7 +2,8 @@
 // run.sh on a copy of the seed's nucleon): the seed's controls (§4.2.4) and
 // the server's safety rules, seen as a person would in headless Chromium.
 //
-//   TVR_URL=http://127.0.0.1:PORT/?token=… TVR_SCENE_DIR=DIR OUT=DIR node viewer.test.js
+//   TVR_URL=http://127.0.0.1:PORT/?token=… TVR_SCENE_DIR=DIR [TVR_RANKS=N] OUT=DIR \
+//     node viewer.test.js
 //
 // Prints `ok - …` / `FAIL - …` per test, writes OUT/results.json
 // ({ passed, failed }) and screenshots into OUT/screenshots/.
@@ -136,6 +137,9 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
       assert(s.includes(w), `#status "${s}" lacks ${w}`);
     }
     assert(/\b128 slices\b/.test(s), `#status "${s}" does not show nucleon's 128 slices`);
+    const ranks = Number(process.env.TVR_RANKS || 1);
+    const want = ranks === 1 ? '1 rank ' : `${ranks} ranks`;
+    assert(s.includes(want) && first.ranks === ranks, `#status "${s}" (frame: ${first.ranks} ranks) does not show ${want}`);
     await shot('01-first-frame');
   });
 
@@ -150,6 +154,13 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     for (let i = 1; i <= 20; i++) {
       await page.mouse.move(cx + 10 * i, cy + 5 * i);
       await sleep(30);
+      if (i === 10) {
+        // Holding still with the button down is not the end of the input:
+        // no full-quality frame starts (it would block the next previews).
+        await sleep(300);
+        const q = await page.evaluate((n) => window.tvr.frames.slice(n).map((f) => f.quality), nFrames);
+        assert(!q.includes('full'), `a full frame came mid-drag: ${q}`);
+      }
     }
     await page.mouse.up();
     const f = await waitFull(page);
