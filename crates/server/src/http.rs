@@ -139,7 +139,7 @@ async fn upgrade(State(app): State<App>, ws: WebSocketUpgrade) -> Response {
         })
 }
 
-fn text(m: &ServerMessage) -> Message {
+fn json(m: &ServerMessage) -> Message {
     Message::Text(
         serde_json::to_string(m)
             .expect("JSON of plain values")
@@ -153,7 +153,7 @@ async fn connection(socket: WebSocket, app: App) {
     let (mut sink, mut stream) = socket.split();
     let hello = {
         let st = app.shared.lock();
-        text(&ServerMessage::Hello {
+        json(&ServerMessage::Hello {
             info: &app.info,
             view: &st.pending.view,
             curves: curves_json(&st.pending.curves),
@@ -211,7 +211,7 @@ async fn handle(text: &str, app: &App, reply: &mpsc::Sender<Message>) {
         Ok(c) => c,
         Err(e) => {
             app.shared.log_malformed(&e);
-            let _ = reply.try_send(crate::http::text(&ServerMessage::Error {
+            let _ = reply.try_send(json(&ServerMessage::Error {
                 message: format!("ignored a malformed message: {e}"),
             }));
             return;
@@ -251,7 +251,7 @@ async fn handle(text: &str, app: &App, reply: &mpsc::Sender<Message>) {
                     message: format!("curves not saved: {e}"),
                 },
             };
-            let _ = reply.send(text_of(&m)).await;
+            let _ = reply.send(json(&m)).await;
         }
         Command::Load => {
             let store = app.store.clone();
@@ -268,13 +268,9 @@ async fn handle(text: &str, app: &App, reply: &mpsc::Sender<Message>) {
                     message: format!("curves not loaded: {e}"),
                 },
             };
-            let _ = reply.send(text_of(&m)).await;
+            let _ = reply.send(json(&m)).await;
         }
     }
-}
-
-fn text_of(m: &ServerMessage) -> Message {
-    text(m)
 }
 
 #[cfg(test)]

@@ -267,12 +267,6 @@ impl Server {
         self.addr
     }
 
-    /// A handle that ends [`Server::run`] from another thread.
-    pub fn stopper(&self) -> impl Fn() + Send + Sync + 'static {
-        let s = self.shared.clone();
-        move || s.stop()
-    }
-
     /// Ends [`Server::run`] after its current frame.
     pub fn stop(&self) {
         self.shared.stop();
