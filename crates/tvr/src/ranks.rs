@@ -94,7 +94,11 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
     let header = read_header(&scene.volume)?;
     let full_dims = header.dims;
     let m = header.extent.iter().cloned().fold(0.0f64, f64::max);
-    let size = if m > 0.0 { header.extent.map(|e| e / m) } else { [1.0; 3] };
+    let size = if m > 0.0 {
+        header.extent.map(|e| e / m)
+    } else {
+        [1.0; 3]
+    };
     let layout = Layout::new(scene.render.decomposition, comm.size(), full_dims, size);
     let rank = comm.rank();
     let (hlo, hhi) = layout.held(rank);
@@ -111,7 +115,7 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
         held.flip_z();
     }
     held.stats()?; // a NaN or infinite voxel is an error naming the file
-    // Owned voxels, in the held box's own indices.
+                   // Owned voxels, in the held box's own indices.
     let (olo, ohi) = layout.owned(rank);
     let (olo, ohi) = (
         std::array::from_fn::<usize, 3, _>(|a| olo[a].max(hlo[a]) - hlo[a]),

@@ -12,7 +12,9 @@ fn tvr() -> &'static str {
 }
 
 fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel)
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -76,17 +78,28 @@ fn compare(a: &[f32], b: &[f32]) -> (f64, f64, f64, usize) {
         sq += d * d;
     }
     let mse = sq / a.len() as f64;
-    let psnr = if mse == 0.0 { f64::INFINITY } else { -10.0 * mse.log10() };
+    let psnr = if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        -10.0 * mse.log10()
+    };
     (max, sum / a.len() as f64, psnr, at)
 }
 
 /// Every check for one scene: the one-rank frames, then each rank count
 /// and compositor against them.
 fn check_scene(name: &str, scene: &Path, view: &[&str], ranks: &[usize], compositors: &[&str]) {
-    let flat: Vec<&str> = view.iter().copied().chain(["--ambient", "1", "--diffuse", "0"]).collect();
+    let flat: Vec<&str> = view
+        .iter()
+        .copied()
+        .chain(["--ambient", "1", "--diffuse", "0"])
+        .collect();
     let one = render(0, scene, view, &format!("{name}-1"));
     let one_flat = render(0, scene, &flat, &format!("{name}-1-flat"));
-    assert!(one.chunks_exact(4).filter(|p| p[3] > 0.05).count() > 50, "{name}: nothing to compare");
+    assert!(
+        one.chunks_exact(4).filter(|p| p[3] > 0.05).count() > 50,
+        "{name}: nothing to compare"
+    );
     for &n in ranks {
         for &c in compositors {
             let tag = format!("{name}-{n}-{c}");
@@ -103,9 +116,15 @@ fn check_scene(name: &str, scene: &Path, view: &[&str], ranks: &[usize], composi
             assert!(max <= 1e-5, "{tag} halfvecdiv: max {max:e} at pixel {at}");
             let a = args("objdiv", &flat);
             let a: Vec<&str> = a.iter().map(String::as_str).collect();
-            let (max, mean, _, at) = compare(&one_flat, &render(n, scene, &a, &format!("{tag}-obj-flat")));
-            eprintln!("{tag} objdiv, no shadows: max {max:.2e} mean {mean:.2e} (max at pixel {at})");
-            assert!(max <= 1e-5, "{tag} objdiv without shadows: max {max:e} at pixel {at}");
+            let (max, mean, _, at) =
+                compare(&one_flat, &render(n, scene, &a, &format!("{tag}-obj-flat")));
+            eprintln!(
+                "{tag} objdiv, no shadows: max {max:.2e} mean {mean:.2e} (max at pixel {at})"
+            );
+            assert!(
+                max <= 1e-5,
+                "{tag} objdiv without shadows: max {max:e} at pixel {at}"
+            );
             let a = args("objdiv", view);
             let a: Vec<&str> = a.iter().map(String::as_str).collect();
             let (max, mean, psnr, at) = compare(&one, &render(n, scene, &a, &format!("{tag}-obj")));
@@ -153,14 +172,21 @@ fn random_scene(seed: u64) -> PathBuf {
     };
     let (nx, ny, nz) = (20usize, 14usize, 12usize);
     let mut v = vec![0u8; nx * ny * nz];
-    let blobs: Vec<[f64; 4]> = (0..4).map(|_| [rnd(), rnd(), rnd(), 0.15 + 0.2 * rnd()]).collect();
+    let blobs: Vec<[f64; 4]> = (0..4)
+        .map(|_| [rnd(), rnd(), rnd(), 0.15 + 0.2 * rnd()])
+        .collect();
     for k in 0..nz {
         for j in 0..ny {
             for i in 0..nx {
-                let u = [(i as f64 + 0.5) / nx as f64, (j as f64 + 0.5) / ny as f64, (k as f64 + 0.5) / nz as f64];
+                let u = [
+                    (i as f64 + 0.5) / nx as f64,
+                    (j as f64 + 0.5) / ny as f64,
+                    (k as f64 + 0.5) / nz as f64,
+                ];
                 let mut d: f64 = 0.0;
                 for b in &blobs {
-                    let r = ((u[0] - b[0]).powi(2) + (u[1] - b[1]).powi(2) + (u[2] - b[2]).powi(2)).sqrt();
+                    let r = ((u[0] - b[0]).powi(2) + (u[1] - b[1]).powi(2) + (u[2] - b[2]).powi(2))
+                        .sqrt();
                     d = d.max(1.0 - r / b[3]);
                 }
                 // The plate: voxel columns 9 and 10 straddle the cut at 10.
@@ -176,11 +202,22 @@ fn random_scene(seed: u64) -> PathBuf {
     let curve = |r: &mut dyn FnMut() -> f64, max: f64| {
         let mut xs: Vec<f64> = (0..3).map(|_| r()).collect();
         xs.sort_by(f64::total_cmp);
-        let pts: Vec<String> = xs.iter().map(|x| format!("[{x:.4}, {:.4}]", max * r())).collect();
+        let pts: Vec<String> = xs
+            .iter()
+            .map(|x| format!("[{x:.4}, {:.4}]", max * r()))
+            .collect();
         format!("[{}]", pts.join(", "))
     };
-    let (r, g, b) = (curve(&mut rnd, 1.0), curve(&mut rnd, 1.0), curve(&mut rnd, 1.0));
-    let a = format!("[[0.1, 0.0], [{:.3}, {:.3}], [1.0, 0.5]]", 0.3 + 0.3 * rnd(), 0.1 + 0.3 * rnd());
+    let (r, g, b) = (
+        curve(&mut rnd, 1.0),
+        curve(&mut rnd, 1.0),
+        curve(&mut rnd, 1.0),
+    );
+    let a = format!(
+        "[[0.1, 0.0], [{:.3}, {:.3}], [1.0, 0.5]]",
+        0.3 + 0.3 * rnd(),
+        0.1 + 0.3 * rnd()
+    );
     let toml = format!(
         "volume = \"{}\"\n[transfer]\nred = {r}\ngreen = {g}\nblue = {b}\nalpha = {a}\n[render]\nslices = 70\nshadow_res = 40\n",
         raw.file_name().unwrap().to_string_lossy()
@@ -195,8 +232,28 @@ fn random_scenes_with_the_light_on_both_sides() {
     // In front: the light beside the eye (front to back); behind: a world
     // light opposite the eye (back to front).
     for (seed, view) in [
-        (11u64, vec!["--azimuth", "25", "--elevation", "15", "--light-camera", "-0.4,0.6,1"]),
-        (23, vec!["--azimuth", "-35", "--elevation", "-20", "--light-world", "0.3,0.4,-1"]),
+        (
+            11u64,
+            vec![
+                "--azimuth",
+                "25",
+                "--elevation",
+                "15",
+                "--light-camera",
+                "-0.4,0.6,1",
+            ],
+        ),
+        (
+            23,
+            vec![
+                "--azimuth",
+                "-35",
+                "--elevation",
+                "-20",
+                "--light-world",
+                "0.3,0.4,-1",
+            ],
+        ),
     ] {
         let scene = random_scene(seed);
         check_scene(
@@ -269,21 +326,38 @@ fn a_killed_rank_ends_the_job_within_10_s_without_output() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     };
     std::thread::sleep(std::time::Duration::from_secs(2));
-    assert!(child.try_wait().unwrap().is_none(), "the frame ended before the kill");
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the frame ended before the kill"
+    );
     let killed = std::time::Instant::now();
-    Command::new("kill").args(["-9", &victim.to_string()]).status().unwrap();
+    Command::new("kill")
+        .args(["-9", &victim.to_string()])
+        .status()
+        .unwrap();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(killed.elapsed().as_secs() < 15, "the job still runs 15 s after the kill");
+        assert!(
+            killed.elapsed().as_secs() < 15,
+            "the job still runs 15 s after the kill"
+        );
         std::thread::sleep(std::time::Duration::from_millis(50));
     };
     let ended = killed.elapsed().as_secs_f64();
     let mut err = String::new();
     use std::io::Read;
-    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
-    eprintln!("job ended {ended:.2} s after the kill; mpirun said: {}", err.trim());
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    eprintln!(
+        "job ended {ended:.2} s after the kill; mpirun said: {}",
+        err.trim()
+    );
     assert!(ended <= 10.0, "ended {ended:.1} s after the kill");
     assert!(!status.success());
     assert!(err.contains("rank 1"), "the message names the rank: {err}");
@@ -313,15 +387,28 @@ fn a_rank_with_a_short_brick_file_ends_the_job_naming_rank_and_file() {
         .arg(dir.join("v.volume"))
         .arg("-o")
         .arg(&out)
-        .args(["--decomposition", "objdiv", "--width", "32", "--height", "32"])
+        .args([
+            "--decomposition",
+            "objdiv",
+            "--width",
+            "32",
+            "--height",
+            "32",
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     eprintln!("{:.2} s: {}", t.elapsed().as_secs_f64(), err.trim());
     assert!(!o.status.success());
     assert!(t.elapsed().as_secs() <= 10);
-    assert!(err.contains("tvr: rank 1 of 2: error:"), "names the rank: {err}");
-    assert!(err.contains("b.raw") || err.contains("v.volume"), "names the file: {err}");
+    assert!(
+        err.contains("tvr: rank 1 of 2: error:"),
+        "names the rank: {err}"
+    );
+    assert!(
+        err.contains("b.raw") || err.contains("v.volume"),
+        "names the file: {err}"
+    );
     assert!(!out.exists());
 }
 
@@ -331,7 +418,17 @@ fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
         let o = mpirun(n)
             .arg("bench")
             .arg(data("visible_human_female_ct_head/vhf.cfg"))
-            .args(["--frames", "1", "--json", "--decomposition", "objdiv", "--width", "64", "--height", "64"])
+            .args([
+                "--frames",
+                "1",
+                "--json",
+                "--decomposition",
+                "objdiv",
+                "--width",
+                "64",
+                "--height",
+                "64",
+            ])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -339,12 +436,20 @@ fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
         let key = "\"peak_memory_kib_per_rank\": [";
         let start = text.find(key).expect("peak memory in the JSON") + key.len();
         let list = &text[start..start + text[start..].find(']').unwrap()];
-        list.split(',').map(|v| v.trim().parse::<f64>().unwrap()).collect()
+        list.split(',')
+            .map(|v| v.trim().parse::<f64>().unwrap())
+            .collect()
     };
     let one = peak(1)[0];
     let four = peak(4);
     let worst = four.iter().cloned().fold(0.0, f64::max);
-    eprintln!("VmHWM: 1 rank {one} KiB; 4 ranks {four:?} KiB; ratio {:.3}", worst / one);
+    eprintln!(
+        "VmHWM: 1 rank {one} KiB; 4 ranks {four:?} KiB; ratio {:.3}",
+        worst / one
+    );
     assert_eq!(four.len(), 4);
-    assert!(worst <= 0.4 * one, "4-rank peak {worst} KiB vs 1-rank {one} KiB");
+    assert!(
+        worst <= 0.4 * one,
+        "4-rank peak {worst} KiB vs 1-rank {one} KiB"
+    );
 }
