@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Runs every test of translucentvr: the Cargo workspace (unit tests, readers
 # on the real data in ../shared/data, the renderer against its reference,
-# the command line, distributed frames under mpirun) and the launcher on a
-# real one-node SLURM cluster started on this host (as root). Ends with one
-# line `tests: N passed, N failed`.
+# the command line, distributed frames under mpirun), the browser viewer in
+# headless Chromium (tests-web/run.sh) and the launcher on a real one-node
+# SLURM cluster started on this host (as root). Ends with one line
+# `tests: N passed, N failed`.
 set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -23,18 +24,29 @@ read -r passed failed < <(awk '/^test result:/ { for (i = 1; i <= NF; i++) { if 
      END { print p + 0, f + 0 }' "$log")
 [ "$cargo_status" -eq 0 ] || failed=$((failed + 1))
 
-slurm_status=0
-if [ "$(id -u)" -eq 0 ]; then
-    cargo build --release -p tvr >/dev/null 2>&1
-    TVR="$root/target/release/tvr" "$root/tests-slurm/run.sh" 2>&1 | tee "$log"
-    slurm_status=${PIPESTATUS[0]}
+# A suite that ends with a line `N passed, N failed`: its counts join ours.
+suite_status=0
+suite() {
+    "$@" 2>&1 | tee "$log"
+    local st=${PIPESTATUS[0]}
+    local sp sf
     read -r sp sf < <(grep -E '^[0-9]+ passed, [0-9]+ failed' "$log" | tail -1 | awk '{ print $1, $3 }')
     passed=$((passed + ${sp:-0}))
     failed=$((failed + ${sf:-0}))
-    [ "$slurm_status" -eq 0 ] || [ "${sf:-0}" -gt 0 ] || failed=$((failed + 1))
+    if [ "$st" -ne 0 ]; then
+        suite_status=1
+        [ "${sf:-0}" -gt 0 ] || failed=$((failed + 1))
+    fi
+}
+cargo build --release -p tvr >/dev/null 2>&1
+# The viewer in real headless Chromium (installs chromium and playwright-core).
+suite "$root/tests-web/run.sh"
+if [ "$(id -u)" -eq 0 ]; then
+    # The launcher on a real one-node SLURM cluster started here.
+    suite env TVR="$root/target/release/tvr" "$root/tests-slurm/run.sh"
 else
     echo "test: not root, so the SLURM cluster tests (tests-slurm/run.sh) were not run" >&2
 fi
 rm -f "$log"
 echo "tests: $passed passed, $failed failed"
-[ "$cargo_status" -eq 0 ] && [ "$slurm_status" -eq 0 ]
+[ "$cargo_status" -eq 0 ] && [ "$suite_status" -eq 0 ]

@@ -260,7 +260,7 @@ pub enum ServerMessage<'a> {
 /// How a preview frame is reduced from the full-quality settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PreviewPolicy {
-    /// The longest side of a preview image, pixels.
+    /// The shorter side of a preview image, pixels.
     pub max_side: usize,
     /// Slices are divided by this.
     pub slice_divisor: usize,
@@ -277,7 +277,7 @@ impl Default for PreviewPolicy {
         PreviewPolicy {
             max_side: 256,
             slice_divisor: 4,
-            shadow_divisor: 2,
+            shadow_divisor: 4,
             idle_ms: 600,
         }
     }
@@ -286,9 +286,10 @@ impl Default for PreviewPolicy {
 impl PreviewPolicy {
     /// `(width, height, slices, shadow_res)` of a preview frame of a
     /// `width × height` view with these full-quality settings: the image
-    /// scaled (aspect kept) so its longest side is at most `max_side`, a
-    /// quarter of the slices (at least 8) and half the light buffer (at
-    /// least 64); never more than full quality.
+    /// scaled (aspect kept) so its shorter side is `max_side` (never fewer
+    /// than `max_side²` pixels), a quarter of the slices (at least 8) and a
+    /// quarter of the light buffer (at least 64); never more than full
+    /// quality.
     pub fn reduce(
         &self,
         width: usize,
@@ -296,8 +297,8 @@ impl PreviewPolicy {
         slices: usize,
         shadow_res: usize,
     ) -> (usize, usize, usize, usize) {
-        let long = width.max(height).max(1);
-        let s = (self.max_side as f64 / long as f64).min(1.0);
+        let short = width.min(height).max(1);
+        let s = (self.max_side as f64 / short as f64).min(1.0);
         let w = ((width as f64 * s).round() as usize).max(1);
         let h = ((height as f64 * s).round() as usize).max(1);
         let sl = slices
@@ -448,8 +449,8 @@ mod tests {
     #[test]
     fn preview_is_a_quarter_of_the_slices_at_256() {
         let p = PreviewPolicy::default();
-        assert_eq!(p.reduce(512, 512, 300, 512), (256, 256, 75, 256));
-        assert_eq!(p.reduce(1024, 512, 10, 64), (256, 128, 8, 64));
+        assert_eq!(p.reduce(512, 512, 300, 512), (256, 256, 75, 128));
+        assert_eq!(p.reduce(1024, 512, 10, 64), (512, 256, 8, 64));
         assert_eq!(p.reduce(100, 50, 4, 32), (100, 50, 4, 32));
     }
 

@@ -251,7 +251,7 @@ fn hello_then_frames_preview_while_input_goes_on_then_full() {
         );
         assert_eq!(
             (p.width, p.height, p.slices, p.shadow_res),
-            (16, 8, 25, 128)
+            (32, 16, 25, 64)
         );
         assert_eq!(&img[..2], &[0xFF, 0xD8]);
         let (f, _) = frame(&mut ws).await;
