@@ -72,6 +72,20 @@ impl Classifier {
         (j, d - self.xs[j])
     }
 
+    /// The opacity as tables for gathers: segment starts with a trailing
+    /// `+∞`, the opacity at each start, its slope, and the segment-finding
+    /// table (`LUT` bins over `[0, 1]`).
+    pub fn alpha_tables(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<i32>) {
+        let mut xs = self.xs.clone();
+        xs.push(f64::INFINITY);
+        (
+            xs,
+            self.base.iter().map(|b| b[3]).collect(),
+            self.slope.iter().map(|s| s[3]).collect(),
+            self.start.iter().map(|&j| j as i32).collect(),
+        )
+    }
+
     /// The largest opacity over densities `[lo, hi]`: the curve is linear
     /// between control points, so it is attained at an end or a point.
     pub fn max_alpha(&self, lo: f64, hi: f64) -> f64 {

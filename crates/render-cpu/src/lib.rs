@@ -19,6 +19,7 @@ mod field;
 mod light;
 mod passes;
 pub mod reference;
+mod simd;
 mod spans;
 
 pub use ceiling::trilinear_rate;

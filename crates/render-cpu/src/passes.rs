@@ -25,6 +25,9 @@ pub struct Options {
     /// (front-to-back order only), and light texels whose transmittance is
     /// below [`LIGHT_EPSILON`]/`k_d` (without scattering).
     pub terminate: bool,
+    /// Use the AVX2 kernels where the CPU has them (the same arithmetic;
+    /// off only to compare the two).
+    pub simd: bool,
 }
 
 impl Default for Options {
@@ -32,6 +35,7 @@ impl Default for Options {
         Options {
             skip_empty: true,
             terminate: true,
+            simd: true,
         }
     }
 }
@@ -41,6 +45,7 @@ impl Options {
     pub const EXACT: Options = Options {
         skip_empty: false,
         terminate: false,
+        simd: true,
     };
 }
 
@@ -169,6 +174,17 @@ struct Ctx<'a> {
     /// one expression for every rank.
     vlo: [f64; 3],
     vhi: [f64; 3],
+    /// Tables of the AVX2 light kernel, when it runs.
+    simd: Option<SimdTables>,
+}
+
+/// What the AVX2 light kernel gathers from.
+struct SimdTables {
+    empty: Vec<i32>,
+    xs: Vec<f64>,
+    alpha0: Vec<f64>,
+    slope: Vec<f64>,
+    start: Vec<i32>,
 }
 
 impl<'a> Ctx<'a> {
@@ -212,6 +228,19 @@ impl<'a> Ctx<'a> {
                 b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
             })
         });
+        let simd = (opts.simd && *HAS_AVX2).then(|| {
+            let (xs, alpha0, slope, start) = cls.alpha_tables();
+            SimdTables {
+                empty: empty
+                    .as_ref()
+                    .map(|e| e.iter().map(|&b| b as i32).collect())
+                    .unwrap_or_default(),
+                xs,
+                alpha0,
+                slope,
+                start,
+            }
+        });
         let n = DVec3::new(
             field.global[0] as f64,
             field.global[1] as f64,
@@ -233,6 +262,7 @@ impl<'a> Ctx<'a> {
             offset: 0.5 * n - DVec3::splat(0.5),
             vlo: std::array::from_fn(|a| region.lo[a] * n[a] - 0.5),
             vhi: std::array::from_fn(|a| region.hi[a] * n[a] - 0.5),
+            simd,
         }
     }
 
@@ -248,6 +278,38 @@ impl<'a> Ctx<'a> {
         step_i: DVec3,
         exponent: f64,
     ) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(t) = &self.simd {
+            let kernel = crate::simd::LightKernel {
+                data: self.field.data,
+                dims: self.field.dims,
+                origin: self.field.origin,
+                global: self.field.global,
+                empty: &t.empty,
+                bricks: self.field.minmax.map_or([1; 3], |m| m.bricks),
+                brick_origin: self.field.minmax.map_or(self.field.origin, |m| m.origin),
+                xs: &t.xs,
+                alpha0: &t.alpha0,
+                slope: &t.slope,
+                start: &t.start,
+                vlo: self.vlo,
+                vhi: self.vhi,
+                closed: self.region.hi_closed,
+                stop: self.light_stop,
+                base,
+                step: step_i,
+                exponent,
+            };
+            if kernel.fits() {
+                let mut tail = |r: &mut [f64], a: usize, b: usize| {
+                    // SAFETY: the CPU has AVX2 and FMA (checked at run time).
+                    unsafe { self.light_row_avx2(r, a, b, base, step_i, exponent) }
+                };
+                // SAFETY: AVX2 and FMA are there (`simd` is only set then),
+                // and the indices fit (checked just above).
+                return unsafe { crate::simd::light_row(&kernel, row, x0, x1, &mut tail) };
+            }
+        }
         #[cfg(target_arch = "x86_64")]
         if *HAS_AVX2 {
             // SAFETY: the CPU has AVX2 and FMA (checked at run time).

@@ -507,6 +507,7 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
         let skip = count(Options {
             skip_empty: true,
             terminate: false,
+            simd: true,
         });
         let both = count(Options::default());
         if skip < exact {
@@ -524,4 +525,77 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
         stopped >= 4,
         "termination saved work in only {stopped} of 16 cases"
     );
+}
+
+#[test]
+fn simd_light_pass_equals_the_scalar_one() {
+    let mut rng = Rng(0x5DEE_CE66_D1CE_4E5B);
+    for case in 0..12 {
+        let dims = [rng.int(5, 30), rng.int(5, 30), rng.int(5, 30)];
+        let n = dims[0] * dims[1] * dims[2];
+        // Half the cases sparse (empty bricks), half dense noise.
+        let data = (0..n)
+            .map(|i| {
+                let v = rng.next() as f32;
+                if case % 2 == 0 && (i / 97) % 3 != 0 {
+                    0.0
+                } else {
+                    v
+                }
+            })
+            .collect();
+        let vol = Densities { dims, data };
+        let tf = TransferFunction {
+            curves: [
+                Curve::constant(1.0),
+                Curve::constant(1.0),
+                Curve::constant(1.0),
+                random_curve(&mut rng, 0.8),
+            ],
+        };
+        let camera = Camera {
+            azimuth: rng.range(0.0, 360.0),
+            elevation: rng.range(-60.0, 60.0),
+            ..Camera::default()
+        };
+        let l = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let plan = Plan::new(
+            &camera,
+            l,
+            [1.0, 0.8, 0.9],
+            dims,
+            rng.int(10, 80),
+            rng.int(8, 70),
+        );
+        let minmax = MinMax::new(&Field::whole(&vol));
+        let run = |simd| {
+            light_pass(
+                &plan,
+                Field::whole(&vol).with_minmax(&minmax),
+                &tf,
+                &Region::whole(),
+                Shading::default(),
+                Options {
+                    simd,
+                    ..Options::default()
+                },
+            )
+        };
+        let ((a, sa), (b, sb)) = (run(true), run(false));
+        assert_eq!(sa.samples, sb.samples, "case {case}: samples");
+        let max =
+            a.t.iter()
+                .zip(&b.t)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+        assert!(max < 1e-12, "case {case}: max difference {max:e}");
+        assert!(
+            a.t.iter().any(|&t| t < 0.9),
+            "case {case}: the light must be attenuated"
+        );
+    }
 }
