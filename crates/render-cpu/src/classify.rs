@@ -86,6 +86,14 @@ impl Classifier {
         )
     }
 
+    /// Channel `c` (0–3: R, G, B, A) at each segment start and its slope.
+    pub fn channel_tables(&self, c: usize) -> (Vec<f64>, Vec<f64>) {
+        (
+            self.base.iter().map(|b| b[c]).collect(),
+            self.slope.iter().map(|s| s[c]).collect(),
+        )
+    }
+
     /// The largest opacity over densities `[lo, hi]`: the curve is linear
     /// between control points, so it is attained at an end or a point.
     pub fn max_alpha(&self, lo: f64, hi: f64) -> f64 {

@@ -185,6 +185,8 @@ struct SimdTables {
     alpha0: Vec<f64>,
     slope: Vec<f64>,
     start: Vec<i32>,
+    rgb0: [Vec<f64>; 3],
+    rgb_slope: [Vec<f64>; 3],
 }
 
 impl<'a> Ctx<'a> {
@@ -239,6 +241,8 @@ impl<'a> Ctx<'a> {
                 alpha0,
                 slope,
                 start,
+                rgb0: std::array::from_fn(|c| cls.channel_tables(c).0),
+                rgb_slope: std::array::from_fn(|c| cls.channel_tables(c).1),
             }
         });
         let n = DVec3::new(
@@ -280,26 +284,7 @@ impl<'a> Ctx<'a> {
     ) -> u64 {
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = &self.simd {
-            let kernel = crate::simd::LightKernel {
-                data: self.field.data,
-                dims: self.field.dims,
-                origin: self.field.origin,
-                global: self.field.global,
-                empty: &t.empty,
-                bricks: self.field.minmax.map_or([1; 3], |m| m.bricks),
-                brick_origin: self.field.minmax.map_or(self.field.origin, |m| m.origin),
-                xs: &t.xs,
-                alpha0: &t.alpha0,
-                slope: &t.slope,
-                start: &t.start,
-                vlo: self.vlo,
-                vhi: self.vhi,
-                closed: self.region.hi_closed,
-                stop: self.light_stop,
-                base,
-                step: step_i,
-                exponent,
-            };
+            let kernel = self.kernel(t, base, step_i, exponent);
             if kernel.fits() {
                 let mut tail = |r: &mut [f64], a: usize, b: usize| {
                     // SAFETY: the CPU has AVX2 and FMA (checked at run time).
@@ -378,6 +363,39 @@ impl<'a> Ctx<'a> {
         light: &LightBuffer,
     ) -> u64 {
         #[cfg(target_arch = "x86_64")]
+        if let Some(t) = &self.simd {
+            let k = self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0);
+            if k.fits() {
+                let plan = self.plan;
+                let e = crate::simd::EyeKernel {
+                    k,
+                    rgb0: [&t.rgb0[0], &t.rgb0[1], &t.rgb0[2]],
+                    rgb_slope: [&t.rgb_slope[0], &t.rgb_slope[1], &t.rgb_slope[2]],
+                    eye: plan.eye,
+                    scale: self.scale,
+                    offset: self.offset,
+                    plane: c - eye_h,
+                    stop: self.eye_stop,
+                    ka: self.shading.ambient,
+                    kd: self.shading.diffuse,
+                    front_to_back: plan.front_to_back,
+                    light: &light.t,
+                    res: light.res,
+                    e_x: plan.light.e_x,
+                    e_y: plan.light.e_y,
+                    half_width: plan.light.a,
+                };
+                let mut tail = |r: &mut [[f64; 4]], a: usize, b: usize| {
+                    // SAFETY: the CPU has AVX2 and FMA (checked at run time).
+                    unsafe { self.eye_row_avx2(r, rays, a..=b, c, eye_h, light) }
+                };
+                let (x0, x1) = (*range.start(), *range.end());
+                // SAFETY: AVX2 and FMA are there (`simd` is only set then),
+                // and the indices fit (checked just above).
+                return unsafe { crate::simd::eye_row(&e, row, rays, x0, x1, &mut tail) };
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
         if *HAS_AVX2 {
             // SAFETY: the CPU has AVX2 and FMA (checked at run time).
             return unsafe { self.eye_row_avx2(row, rays, range, c, eye_h, light) };
@@ -455,6 +473,37 @@ impl<'a> Ctx<'a> {
             }
         }
         n
+    }
+
+    /// The AVX2 kernels' view of this context.
+    #[cfg(target_arch = "x86_64")]
+    fn kernel<'t>(
+        &'t self,
+        t: &'t SimdTables,
+        base: DVec3,
+        step: DVec3,
+        exponent: f64,
+    ) -> crate::simd::LightKernel<'t> {
+        crate::simd::LightKernel {
+            data: self.field.data,
+            dims: self.field.dims,
+            origin: self.field.origin,
+            global: self.field.global,
+            empty: &t.empty,
+            bricks: self.field.minmax.map_or([1; 3], |m| m.bricks),
+            brick_origin: self.field.minmax.map_or(self.field.origin, |m| m.origin),
+            xs: &t.xs,
+            alpha0: &t.alpha0,
+            slope: &t.slope,
+            start: &t.start,
+            vlo: self.vlo,
+            vhi: self.vhi,
+            closed: self.region.hi_closed,
+            stop: self.light_stop,
+            base,
+            step,
+            exponent,
+        }
     }
 
     /// Does the region own the sample at voxel index `v`?
@@ -576,12 +625,12 @@ pub fn light_pass(
 
 /// One pixel's ray, precomputed for the frame.
 #[derive(Clone, Copy)]
-struct PixelRay {
-    dir: DVec3,
+pub(crate) struct PixelRay {
+    pub dir: DVec3,
     /// `1/(dir·h)`: the ray parameter per unit of plane offset.
-    inv_dh: f64,
+    pub inv_dh: f64,
     /// `Δ/|dir·h|/δ`, the eye's opacity-correction exponent.
-    exponent: f64,
+    pub exponent: f64,
 }
 
 /// Pass 2: the region rendered with `light` as its initial light buffer,

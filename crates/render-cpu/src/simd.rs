@@ -9,6 +9,7 @@ use std::arch::x86_64::*;
 use tvr_scene::DVec3;
 
 use crate::field::BRICK;
+use crate::passes::PixelRay;
 
 /// What the kernel reads, laid out for gathers.
 pub(crate) struct LightKernel<'a> {
@@ -47,6 +48,92 @@ impl LightKernel<'_> {
     pub fn fits(&self) -> bool {
         self.data.len() < (1 << 31) && self.empty.len() < (1 << 31)
     }
+
+    /// Densities at four voxel indices `v` for the lanes of `mask`, and the
+    /// mask less the lanes in empty bricks; `None` when no lane is left.
+    #[inline(always)]
+    unsafe fn density4(&self, v: [__m256d; 3], mut mask: __m256d) -> Option<(__m256d, __m256d)> {
+        let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
+        let (ix, sx, fx) = axis(v[0], self.global[0], self.origin[0], self.dims[0]);
+        let (iy, sy, fy) = axis(v[1], self.global[1], self.origin[1], self.dims[1]);
+        let (iz, sz, fz) = axis(v[2], self.global[2], self.origin[2], self.dims[2]);
+        // The brick of the lower neighbour, from the grid's origin.
+        if !self.empty.is_empty() {
+            let off = |l: __m128i, held_origin: usize, grid_origin: usize| {
+                _mm_srli_epi32(
+                    _mm_add_epi32(l, _mm_set1_epi32((held_origin - grid_origin) as i32)),
+                    BRICK.trailing_zeros() as i32,
+                )
+            };
+            let (cx, cy, cz) = (
+                off(ix, self.origin[0], self.brick_origin[0]),
+                off(iy, self.origin[1], self.brick_origin[1]),
+                off(iz, self.origin[2], self.brick_origin[2]),
+            );
+            let (bx, by) = (self.bricks[0] as i32, self.bricks[1] as i32);
+            let b = _mm_add_epi32(
+                cx,
+                _mm_mullo_epi32(
+                    _mm_set1_epi32(bx),
+                    _mm_add_epi32(cy, _mm_mullo_epi32(_mm_set1_epi32(by), cz)),
+                ),
+            );
+            let e = _mm_i32gather_epi32::<4>(self.empty.as_ptr(), b);
+            let full = _mm256_cvtepi32_pd(e);
+            mask = _mm256_and_pd(mask, _mm256_cmp_pd(full, splat(0.0), _CMP_EQ_OQ));
+            if _mm256_movemask_pd(mask) == 0 {
+                return None;
+            }
+        }
+        // Trilinear: eight gathers around the lower neighbour.
+        let sy = _mm_mullo_epi32(sy, _mm_set1_epi32(dx));
+        let sz = _mm_mullo_epi32(sz, _mm_set1_epi32(dx * dy));
+        let b0 = _mm_add_epi32(
+            ix,
+            _mm_mullo_epi32(
+                _mm_set1_epi32(dx),
+                _mm_add_epi32(iy, _mm_mullo_epi32(_mm_set1_epi32(dy), iz)),
+            ),
+        );
+        let g = |o: __m128i| {
+            _mm256_cvtps_pd(_mm_i32gather_ps::<4>(
+                self.data.as_ptr(),
+                _mm_add_epi32(b0, o),
+            ))
+        };
+        let z0 = _mm_setzero_si128();
+        let lerp = |a: __m256d, b: __m256d, f: __m256d| _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a);
+        let sxy = _mm_add_epi32(sx, sy);
+        let c00 = lerp(g(z0), g(sx), fx);
+        let c10 = lerp(g(sy), g(sxy), fx);
+        let c01 = lerp(g(sz), g(_mm_add_epi32(sx, sz)), fx);
+        let c11 = lerp(g(_mm_add_epi32(sy, sz)), g(_mm_add_epi32(sxy, sz)), fx);
+        Some((lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), mask))
+    }
+
+    /// The classification segment `j` of four densities and `d − xs[j]`
+    /// (0 at or below the first point).
+    #[inline(always)]
+    unsafe fn segment4(&self, d: __m256d) -> (__m128i, __m256d) {
+        let lut = (self.start.len() - 1) as f64;
+        let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
+            _mm256_mul_pd(d, splat(lut + 1.0)),
+            splat(lut),
+        ));
+        let mut j = _mm_i32gather_epi32::<4>(self.start.as_ptr(), bin);
+        for _ in 0..self.xs.len() {
+            let next =
+                _mm256_i32gather_pd::<8>(self.xs.as_ptr(), _mm_add_epi32(j, _mm_set1_epi32(1)));
+            let adv = _mm256_cmp_pd(next, d, _CMP_LE_OQ);
+            if _mm256_movemask_pd(adv) == 0 {
+                break;
+            }
+            j = _mm_sub_epi32(j, narrow(adv));
+        }
+        let x_j = _mm256_i32gather_pd::<8>(self.xs.as_ptr(), j);
+        let below = _mm256_cmp_pd(d, splat(self.xs[0]), _CMP_LE_OQ);
+        (j, _mm256_andnot_pd(below, _mm256_sub_pd(d, x_j)))
+    }
 }
 
 #[inline(always)]
@@ -57,7 +144,7 @@ unsafe fn splat(x: f64) -> __m256d {
 /// `(1 − A)^e` for four opacities, as `2^(e·log2(1 − A))` with the scalar
 /// code's polynomials (0 where `1 − A ≤ 0`).
 #[inline(always)]
-unsafe fn transmit4(a: __m256d, e: f64) -> __m256d {
+unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let x = _mm256_sub_pd(splat(1.0), a);
     let positive = _mm256_cmp_pd(x, splat(0.0), _CMP_GT_OQ);
     let x = _mm256_blendv_pd(splat(1.0), x, positive);
@@ -84,7 +171,7 @@ unsafe fn transmit4(a: __m256d, e: f64) -> __m256d {
     }
     let log2 = _mm256_fmadd_pd(_mm256_mul_pd(z, s), splat(std::f64::consts::LOG2_E), k);
     // exp2 of y = e·log2(x) ≤ 0.
-    let y = _mm256_mul_pd(splat(e), log2);
+    let y = _mm256_mul_pd(e, log2);
     let underflow = _mm256_cmp_pd(y, splat(-1022.0), _CMP_LT_OQ);
     let y = _mm256_max_pd(y, splat(-1022.0));
     const MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -166,8 +253,6 @@ pub(crate) unsafe fn light_row(
     let (base, step, exponent) = (k.base, k.step, k.exponent);
     let mut n = 0u64;
     let mut i = x0;
-    let (dx, dy) = (k.dims[0] as i32, k.dims[1] as i32);
-    let (bx, by) = (k.bricks[0] as i32, k.bricks[1] as i32);
     while i + 3 <= x1 {
         let iv = _mm256_setr_pd(i as f64, (i + 1) as f64, (i + 2) as f64, (i + 3) as f64);
         let v = [
@@ -191,77 +276,13 @@ pub(crate) unsafe fn light_row(
             i += 4;
             continue;
         }
-        let (ix, sx, fx) = axis(v[0], k.global[0], k.origin[0], k.dims[0]);
-        let (iy, sy, fy) = axis(v[1], k.global[1], k.origin[1], k.dims[1]);
-        let (iz, sz, fz) = axis(v[2], k.global[2], k.origin[2], k.dims[2]);
-        // The brick of the lower neighbour, from the grid's origin.
-        if !k.empty.is_empty() {
-            let off = |l: __m128i, held_origin: usize, grid_origin: usize| {
-                _mm_srli_epi32(
-                    _mm_add_epi32(l, _mm_set1_epi32((held_origin - grid_origin) as i32)),
-                    BRICK.trailing_zeros() as i32,
-                )
-            };
-            let (cx, cy, cz) = (
-                off(ix, k.origin[0], k.brick_origin[0]),
-                off(iy, k.origin[1], k.brick_origin[1]),
-                off(iz, k.origin[2], k.brick_origin[2]),
-            );
-            let b = _mm_add_epi32(
-                cx,
-                _mm_mullo_epi32(
-                    _mm_set1_epi32(bx),
-                    _mm_add_epi32(cy, _mm_mullo_epi32(_mm_set1_epi32(by), cz)),
-                ),
-            );
-            let e = _mm_i32gather_epi32::<4>(k.empty.as_ptr(), b);
-            let full = _mm256_cvtepi32_pd(e);
-            mask = _mm256_and_pd(mask, _mm256_cmp_pd(full, splat(0.0), _CMP_EQ_OQ));
-            if _mm256_movemask_pd(mask) == 0 {
-                i += 4;
-                continue;
-            }
-        }
-        n += _mm256_movemask_pd(mask).count_ones() as u64;
-        // Trilinear: eight gathers around the lower neighbour.
-        let sy = _mm_mullo_epi32(sy, _mm_set1_epi32(dx));
-        let sz = _mm_mullo_epi32(sz, _mm_set1_epi32(dx * dy));
-        let b0 = _mm_add_epi32(
-            ix,
-            _mm_mullo_epi32(
-                _mm_set1_epi32(dx),
-                _mm_add_epi32(iy, _mm_mullo_epi32(_mm_set1_epi32(dy), iz)),
-            ),
-        );
-        let g = |o: __m128i| {
-            _mm256_cvtps_pd(_mm_i32gather_ps::<4>(k.data.as_ptr(), _mm_add_epi32(b0, o)))
+        let Some((d, m)) = k.density4(v, mask) else {
+            i += 4;
+            continue;
         };
-        let z0 = _mm_setzero_si128();
-        let lerp = |a: __m256d, b: __m256d, f: __m256d| _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a);
-        let sxy = _mm_add_epi32(sx, sy);
-        let c00 = lerp(g(z0), g(sx), fx);
-        let c10 = lerp(g(sy), g(sxy), fx);
-        let c01 = lerp(g(sz), g(_mm_add_epi32(sx, sz)), fx);
-        let c11 = lerp(g(_mm_add_epi32(sy, sz)), g(_mm_add_epi32(sxy, sz)), fx);
-        let d = lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
-        // Classification: the segment from the table, then a step or two.
-        let lut = (k.start.len() - 1) as f64;
-        let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
-            _mm256_mul_pd(d, splat(lut + 1.0)),
-            splat(lut),
-        ));
-        let mut j = _mm_i32gather_epi32::<4>(k.start.as_ptr(), bin);
-        for _ in 0..k.xs.len() {
-            let next = _mm256_i32gather_pd::<8>(k.xs.as_ptr(), _mm_add_epi32(j, _mm_set1_epi32(1)));
-            let adv = _mm256_cmp_pd(next, d, _CMP_LE_OQ);
-            if _mm256_movemask_pd(adv) == 0 {
-                break;
-            }
-            j = _mm_sub_epi32(j, narrow(adv));
-        }
-        let x_j = _mm256_i32gather_pd::<8>(k.xs.as_ptr(), j);
-        let below = _mm256_cmp_pd(d, splat(k.xs[0]), _CMP_LE_OQ);
-        let tt = _mm256_andnot_pd(below, _mm256_sub_pd(d, x_j));
+        mask = m;
+        n += _mm256_movemask_pd(mask).count_ones() as u64;
+        let (j, tt) = k.segment4(d);
         let alpha = _mm256_fmadd_pd(
             _mm256_i32gather_pd::<8>(k.slope.as_ptr(), j),
             tt,
@@ -270,8 +291,199 @@ pub(crate) unsafe fn light_row(
         let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(alpha, splat(0.0), _CMP_GT_OQ));
         if _mm256_movemask_pd(opaque) != 0 {
             // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
-            let upd = _mm256_mul_pd(t, transmit4(alpha, exponent));
+            let upd = _mm256_mul_pd(t, transmit4(alpha, splat(exponent)));
             _mm256_storeu_pd(tptr, _mm256_blendv_pd(t, upd, opaque));
+        }
+        i += 4;
+    }
+    if i <= x1 {
+        n += scalar_tail(row, i, x1);
+    }
+    n
+}
+
+/// The eye pass's row loop: the sampler and tables of a [`LightKernel`]
+/// plus what drawing a slice into the eye buffer needs.
+pub(crate) struct EyeKernel<'a> {
+    /// Sampling and the opacity tables.
+    pub k: LightKernel<'a>,
+    /// Colour at each segment start and its slope, R, G, B.
+    pub rgb0: [&'a [f64]; 3],
+    pub rgb_slope: [&'a [f64]; 3],
+    /// The eye, world to voxel index `p·scale + offset`, and `c − eye·h`.
+    pub eye: DVec3,
+    pub scale: DVec3,
+    pub offset: DVec3,
+    pub plane: f64,
+    /// Pixels at or above this alpha are done.
+    pub stop: f64,
+    /// `k_a`, `k_d`; front to back or back to front.
+    pub ka: f64,
+    pub kd: f64,
+    pub front_to_back: bool,
+    /// The light buffer `T_k`, its resolution and frame (`e_x`, `e_y`, `a`).
+    pub light: &'a [f64],
+    pub res: usize,
+    pub e_x: DVec3,
+    pub e_y: DVec3,
+    pub half_width: f64,
+}
+
+/// The scalar loop over pixels `a..=b` of a row, for the last pixels.
+pub(crate) type EyeTail<'a> = dyn FnMut(&mut [[f64; 4]], usize, usize) -> u64 + 'a;
+
+/// Draws slice plane `c` into pixels `x0..=x1` of `row` (rays alike), four
+/// at a time, as the scalar loop does; the last pixels that do not fill
+/// four lanes go to `scalar_tail`. Returns samples evaluated.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `e.k.fits()`.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn eye_row(
+    e: &EyeKernel<'_>,
+    row: &mut [[f64; 4]],
+    rays: &[PixelRay],
+    x0: usize,
+    x1: usize,
+    scalar_tail: &mut EyeTail<'_>,
+) -> u64 {
+    let k = &e.k;
+    let mut n = 0u64;
+    let mut i = x0;
+    let r1 = e.res as f64 - 1.0;
+    let kk = e.res as f64 / (2.0 * e.half_width);
+    while i + 3 <= x1 {
+        let acc = _mm256_setr_pd(row[i][3], row[i + 1][3], row[i + 2][3], row[i + 3][3]);
+        let mut mask = _mm256_cmp_pd(acc, splat(e.stop), _CMP_LT_OQ);
+        let ray = [rays[i], rays[i + 1], rays[i + 2], rays[i + 3]];
+        let inv = _mm256_setr_pd(ray[0].inv_dh, ray[1].inv_dh, ray[2].inv_dh, ray[3].inv_dh);
+        // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
+        let t = _mm256_mul_pd(splat(e.plane), inv);
+        let finite = _mm256_cmp_pd(
+            _mm256_andnot_pd(splat(-0.0), inv),
+            splat(f64::INFINITY),
+            _CMP_LT_OQ,
+        );
+        mask = _mm256_and_pd(
+            mask,
+            _mm256_and_pd(finite, _mm256_cmp_pd(t, splat(0.0), _CMP_GT_OQ)),
+        );
+        if _mm256_movemask_pd(mask) == 0 {
+            i += 4;
+            continue;
+        }
+        let dir =
+            |a: usize| _mm256_setr_pd(ray[0].dir[a], ray[1].dir[a], ray[2].dir[a], ray[3].dir[a]);
+        let p = [
+            _mm256_fmadd_pd(t, dir(0), splat(e.eye.x)),
+            _mm256_fmadd_pd(t, dir(1), splat(e.eye.y)),
+            _mm256_fmadd_pd(t, dir(2), splat(e.eye.z)),
+        ];
+        let v = [
+            _mm256_fmadd_pd(p[0], splat(e.scale.x), splat(e.offset.x)),
+            _mm256_fmadd_pd(p[1], splat(e.scale.y), splat(e.offset.y)),
+            _mm256_fmadd_pd(p[2], splat(e.scale.z), splat(e.offset.z)),
+        ];
+        for (a, &va) in v.iter().enumerate() {
+            let lo = _mm256_cmp_pd(va, splat(k.vlo[a]), _CMP_GE_OQ);
+            let hi = if k.closed[a] {
+                _mm256_cmp_pd(va, splat(k.vhi[a]), _CMP_LE_OQ)
+            } else {
+                _mm256_cmp_pd(va, splat(k.vhi[a]), _CMP_LT_OQ)
+            };
+            mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
+        }
+        if _mm256_movemask_pd(mask) == 0 {
+            i += 4;
+            continue;
+        }
+        let Some((d, m)) = k.density4(v, mask) else {
+            i += 4;
+            continue;
+        };
+        mask = m;
+        n += _mm256_movemask_pd(mask).count_ones() as u64;
+        let (j, tt) = k.segment4(d);
+        let at = |base: &[f64], slope: &[f64]| {
+            _mm256_fmadd_pd(
+                _mm256_i32gather_pd::<8>(slope.as_ptr(), j),
+                tt,
+                _mm256_i32gather_pd::<8>(base.as_ptr(), j),
+            )
+        };
+        let a = at(k.alpha0, k.slope);
+        let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(a, splat(0.0), _CMP_GT_OQ));
+        let bits = _mm256_movemask_pd(opaque);
+        if bits == 0 {
+            i += 4;
+            continue;
+        }
+        let exps = _mm256_setr_pd(
+            ray[0].exponent,
+            ray[1].exponent,
+            ray[2].exponent,
+            ray[3].exponent,
+        );
+        // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+        let alpha = _mm256_sub_pd(splat(1.0), transmit4(a, exps));
+        // T_k by a bilinear lookup at p, indices clamped to [0, R − 1].
+        let coord = |ax: DVec3| {
+            let dot = _mm256_fmadd_pd(
+                p[2],
+                splat(ax.z),
+                _mm256_fmadd_pd(p[1], splat(ax.y), _mm256_mul_pd(p[0], splat(ax.x))),
+            );
+            _mm256_sub_pd(
+                _mm256_mul_pd(_mm256_add_pd(dot, splat(e.half_width)), splat(kk)),
+                splat(0.5),
+            )
+        };
+        let (s, q) = (coord(e.e_x), coord(e.e_y));
+        let (s0, q0) = (_mm256_floor_pd(s), _mm256_floor_pd(q));
+        let (fs, fq) = (_mm256_sub_pd(s, s0), _mm256_sub_pd(q, q0));
+        let clampi = |x: __m256d| {
+            _mm256_cvttpd_epi32(_mm256_max_pd(_mm256_min_pd(x, splat(r1)), splat(0.0)))
+        };
+        let (i0, i1) = (clampi(s0), clampi(_mm256_add_pd(s0, splat(1.0))));
+        let (j0, j1) = (clampi(q0), clampi(_mm256_add_pd(q0, splat(1.0))));
+        let rr = _mm_set1_epi32(e.res as i32);
+        let tex = |ii: __m128i, jj: __m128i| {
+            _mm256_i32gather_pd::<8>(e.light.as_ptr(), _mm_add_epi32(ii, _mm_mullo_epi32(rr, jj)))
+        };
+        let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+        let la = _mm256_fmadd_pd(fs, _mm256_sub_pd(t10, t00), t00);
+        let lb = _mm256_fmadd_pd(fs, _mm256_sub_pd(t11, t01), t01);
+        let tk = _mm256_fmadd_pd(fq, _mm256_sub_pd(lb, la), la);
+        // Contribution α'·c·(k_a + k_d·T_k).
+        let w = _mm256_mul_pd(alpha, _mm256_fmadd_pd(splat(e.kd), tk, splat(e.ka)));
+        let mut src = [[0.0f64; 4]; 4];
+        for (c, lane) in [0usize, 1, 2].iter().zip(0..) {
+            let col = _mm256_mul_pd(w, at(e.rgb0[*c], e.rgb_slope[*c]));
+            let mut out = [0.0f64; 4];
+            _mm256_storeu_pd(out.as_mut_ptr(), col);
+            for l in 0..4 {
+                src[l][lane] = out[l];
+            }
+        }
+        let mut al = [0.0f64; 4];
+        _mm256_storeu_pd(al.as_mut_ptr(), alpha);
+        for l in 0..4 {
+            if bits & (1 << l) == 0 {
+                continue;
+            }
+            src[l][3] = al[l];
+            let dst = &mut row[i + l];
+            if e.front_to_back {
+                let tr = 1.0 - dst[3];
+                for ch in 0..4 {
+                    dst[ch] += tr * src[l][ch];
+                }
+            } else {
+                let tr = 1.0 - al[l];
+                for ch in 0..4 {
+                    dst[ch] = src[l][ch] + tr * dst[ch];
+                }
+            }
         }
         i += 4;
     }

@@ -599,3 +599,77 @@ fn simd_light_pass_equals_the_scalar_one() {
         );
     }
 }
+
+#[test]
+fn simd_eye_pass_equals_the_scalar_one() {
+    let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+    for case in 0..12 {
+        let dims = [rng.int(5, 24), rng.int(5, 24), rng.int(5, 24)];
+        let n = dims[0] * dims[1] * dims[2];
+        let data = (0..n)
+            .map(|i| {
+                if case % 2 == 0 && (i / 61) % 3 == 0 {
+                    0.0
+                } else {
+                    rng.next() as f32
+                }
+            })
+            .collect();
+        let vol = Densities { dims, data };
+        let tf = TransferFunction {
+            curves: [
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 1.0),
+                random_curve(&mut rng, 0.7),
+            ],
+        };
+        let camera = Camera {
+            azimuth: rng.range(0.0, 360.0),
+            elevation: rng.range(-60.0, 60.0),
+            width: rng.int(17, 41),
+            height: rng.int(17, 41),
+            ..Camera::default()
+        };
+        let mut dir = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(0.2, 1.0),
+        );
+        if case % 2 == 1 {
+            dir.z = -dir.z; // back to front
+        }
+        let light = Light {
+            dir: LightDir::Camera(dir),
+            ambient: rng.range(0.0, 0.4),
+            diffuse: rng.range(0.5, 1.2),
+            scattering: 0.0,
+        };
+        let plan = Plan::new(
+            &camera,
+            light.world_dir(&camera),
+            [1.0, 0.7, 0.9],
+            dims,
+            rng.int(10, 70),
+            rng.int(8, 50),
+        );
+        let shading = Shading::from(&light);
+        let opts = |simd| Options {
+            simd,
+            ..Options::default()
+        };
+        let a = render_with(&plan, &vol, &tf, shading, opts(true));
+        let b = render_with(&plan, &vol, &tf, shading, opts(false));
+        let max = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs()))
+            .fold(0.0f32, f32::max);
+        assert!(max < 1e-6, "case {case}: max difference {max:e}");
+        assert!(
+            a.pixels.iter().any(|p| p[3] > 0.05),
+            "case {case}: nothing drawn"
+        );
+    }
+}
