@@ -2,7 +2,7 @@
 //! per second from a density grid, taken the way the passes take them
 //! (oblique planes of samples, one plane after another, in voxel units),
 //! with the same sampler, voxel type (`f32` densities) and run-time choice
-//! of instruction set. The renderer's samples per second are quoted as a
+//! of instruction set (the AVX2 gather sampler where the CPU has it). The renderer's samples per second are quoted as a
 //! fraction of it.
 
 use crate::field::Field;
@@ -39,6 +39,32 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
 fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // The passes' AVX2 gather sampler, as they run it.
+        let k = crate::simd::LightKernel {
+            data: field.data,
+            dims: field.dims,
+            origin: field.origin,
+            global: field.global,
+            empty: &[],
+            bricks: [1; 3],
+            brick_origin: field.origin,
+            xs: &[0.0, f64::INFINITY],
+            alpha0: &[0.0],
+            slope: &[0.0],
+            start: &[0],
+            vlo: [-0.5; 3],
+            vhi: field.global.map(|g| g as f64 - 0.5),
+            closed: [true; 3],
+            stop: 0.0,
+            base: DVec3::ZERO,
+            step: DVec3::ZERO,
+            exponent: 0.0,
+        };
+        if k.fits() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above), and
+            // the indices fit.
+            return unsafe { crate::simd::sample_planes(&k, n, count, thread) };
+        }
         // SAFETY: the CPU has AVX2 and FMA (checked just above).
         return unsafe { planes_avx2(field, n, count, thread) };
     }
