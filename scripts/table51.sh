@@ -4,7 +4,8 @@
 #
 #   scripts/table51.sh [FRAMES]        (default 10 frames per run)
 #
-# Each run is `mpirun -np R tvr bench SCENE --frames N --json` at 512 × 512,
+# Each run is `mpirun -np R --bind-to none tvr bench SCENE --frames N --json`
+# (OpenMPI would otherwise bind a lone rank and its threads to one core) at 512 × 512,
 # threads per rank = cores / ranks (at least 1). The head and the beetle-size
 # volume use halfvecdiv, the Visible Human head and the Human-size volume
 # objdiv, as the seed did. The beetle (416×416×247) and the Visible Human
@@ -33,7 +34,7 @@ for row in "${rows[@]}"; do
     for r in 1 2 3; do
         threads=$(( cores / r )); [ "$threads" -ge 1 ] || threads=1
         # shellcheck disable=SC2086
-        json=$(mpirun -np "$r" --oversubscribe "$tvr" bench "$scene" --frames "$frames" --json \
+        json=$(mpirun -np "$r" --oversubscribe --bind-to none "$tvr" bench "$scene" --frames "$frames" --json \
             --decomposition "$decomp" --threads "$threads" $extra 2>/dev/null)
         cell=$(python3 -c '
 import json, sys
