@@ -31,7 +31,7 @@
 # stand-in fake-tvr.sh instead (it reports its rank and writes the output on
 # rank 0; no pictures are compared and no rank is killed).
 # TVR_SLURM_KILL_ARGS replaces the extra render arguments of the kill check
-# (default "--threads 1 --width 2048 --height 2048", which keeps the frame
+# (default "--threads 1 --width 2048 --height 2048", with 12000 slices, which keeps the frame
 # running for many seconds on fast machines too).
 # TVR_SLURM_KEEP=1 leaves the cluster running if this script started it.
 # Ends with `N passed, N failed`; exits non-zero on any failure.
@@ -336,7 +336,7 @@ kill_case() { # PATH
     tag=tvr-kill-$$-$path-$RANDOM
     # shellcheck disable=SC2206
     local extra=(${TVR_SLURM_KILL_ARGS:---threads 1 --width 2048 --height 2048})
-    local args=(-r 2 -cf synthetic:160x160x160 -- render '{cfg}' -o KILL.png --slices 3000 "${extra[@]}")
+    local args=(-r 2 -cf synthetic:160x160x160 -- render '{cfg}' -o KILL.png --slices 12000 "${extra[@]}")
     rm -f KILL.png
     t0=$(now)
     case "$path" in

@@ -310,9 +310,19 @@ fn a_killed_rank_ends_the_job_within_10_s_without_output() {
     let out = tmp("killed.png");
     let _ = std::fs::remove_file(&out);
     let mut child = mpirun(3)
-        .args(["render", "synthetic:160x160x160", "-o"])
+        .args(["render", "synthetic:200x200x200", "-o"])
         .arg(&out)
-        .args(["--slices", "4000", "--threads", "1"])
+        // A frame of a minute or more, whatever the renderer's speed.
+        .args([
+            "--slices",
+            "20000",
+            "--width",
+            "1024",
+            "--height",
+            "1024",
+            "--threads",
+            "1",
+        ])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -367,8 +377,7 @@ fn a_killed_rank_ends_the_job_within_10_s_without_output() {
 #[test]
 fn a_rank_with_a_short_brick_file_ends_the_job_naming_rank_and_file() {
     // A seed descriptor over two data files; the second, holding the upper
-    // z half, is short. With two ranks split along z only the upper brick
-    // needs it.
+    // z half, is short.
     let dir = tmp("short-brick");
     std::fs::create_dir_all(&dir).unwrap();
     let (nx, ny, nz) = (8usize, 8usize, 16usize);
@@ -401,8 +410,10 @@ fn a_rank_with_a_short_brick_file_ends_the_job_naming_rank_and_file() {
     eprintln!("{:.2} s: {}", t.elapsed().as_secs_f64(), err.trim());
     assert!(!o.status.success());
     assert!(t.elapsed().as_secs() <= 10);
+    // The reader checks the data files' total length, so either rank may
+    // be first to report and end the job; its message names it.
     assert!(
-        err.contains("tvr: rank 1 of 2: error:"),
+        err.contains("tvr: rank 0 of 2: error:") || err.contains("tvr: rank 1 of 2: error:"),
         "names the rank: {err}"
     );
     assert!(
