@@ -78,10 +78,11 @@ impl Classifier {
     pub fn alpha_tables(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<i32>) {
         let mut xs = self.xs.clone();
         xs.push(f64::INFINITY);
+        let (alpha0, slope) = self.channel_tables(3);
         (
             xs,
-            self.base.iter().map(|b| b[3]).collect(),
-            self.slope.iter().map(|s| s[3]).collect(),
+            alpha0,
+            slope,
             self.start.iter().map(|&j| j as i32).collect(),
         )
     }

@@ -232,6 +232,7 @@ impl<'a> Ctx<'a> {
         });
         let simd = (opts.simd && *HAS_AVX2).then(|| {
             let (xs, alpha0, slope, start) = cls.alpha_tables();
+            let rgb: [(Vec<f64>, Vec<f64>); 3] = std::array::from_fn(|c| cls.channel_tables(c));
             SimdTables {
                 empty: empty
                     .as_ref()
@@ -241,8 +242,8 @@ impl<'a> Ctx<'a> {
                 alpha0,
                 slope,
                 start,
-                rgb0: std::array::from_fn(|c| cls.channel_tables(c).0),
-                rgb_slope: std::array::from_fn(|c| cls.channel_tables(c).1),
+                rgb0: rgb.clone().map(|t| t.0),
+                rgb_slope: rgb.map(|t| t.1),
             }
         });
         let n = DVec3::new(

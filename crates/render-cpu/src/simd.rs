@@ -49,6 +49,30 @@ impl LightKernel<'_> {
         self.data.len() < (1 << 31) && self.empty.len() < (1 << 31)
     }
 
+    /// Densities at four voxel indices `v` for the lanes of `mask` that the
+    /// region owns, and the mask less the lanes it does not own or that lie
+    /// in empty bricks; `None` when no lane is left.
+    #[inline(always)]
+    unsafe fn owned_density4(
+        &self,
+        v: [__m256d; 3],
+        mut mask: __m256d,
+    ) -> Option<(__m256d, __m256d)> {
+        for (a, &va) in v.iter().enumerate() {
+            let lo = _mm256_cmp_pd(va, splat(self.vlo[a]), _CMP_GE_OQ);
+            let hi = if self.closed[a] {
+                _mm256_cmp_pd(va, splat(self.vhi[a]), _CMP_LE_OQ)
+            } else {
+                _mm256_cmp_pd(va, splat(self.vhi[a]), _CMP_LT_OQ)
+            };
+            mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
+        }
+        if _mm256_movemask_pd(mask) == 0 {
+            return None;
+        }
+        self.density4(v, mask)
+    }
+
     /// Densities at four voxel indices `v` for the lanes of `mask`, and the
     /// mask less the lanes in empty bricks; `None` when no lane is left.
     #[inline(always)]
@@ -263,20 +287,7 @@ pub(crate) unsafe fn light_row(
         let tptr = row.as_mut_ptr().add(i);
         let t = _mm256_loadu_pd(tptr);
         let mut mask = _mm256_cmp_pd(t, splat(k.stop), _CMP_GE_OQ);
-        for (a, &va) in v.iter().enumerate() {
-            let lo = _mm256_cmp_pd(va, splat(k.vlo[a]), _CMP_GE_OQ);
-            let hi = if k.closed[a] {
-                _mm256_cmp_pd(va, splat(k.vhi[a]), _CMP_LE_OQ)
-            } else {
-                _mm256_cmp_pd(va, splat(k.vhi[a]), _CMP_LT_OQ)
-            };
-            mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
-        }
-        if _mm256_movemask_pd(mask) == 0 {
-            i += 4;
-            continue;
-        }
-        let Some((d, m)) = k.density4(v, mask) else {
+        let Some((d, m)) = k.owned_density4(v, mask) else {
             i += 4;
             continue;
         };
@@ -384,20 +395,7 @@ pub(crate) unsafe fn eye_row(
             _mm256_fmadd_pd(p[1], splat(e.scale.y), splat(e.offset.y)),
             _mm256_fmadd_pd(p[2], splat(e.scale.z), splat(e.offset.z)),
         ];
-        for (a, &va) in v.iter().enumerate() {
-            let lo = _mm256_cmp_pd(va, splat(k.vlo[a]), _CMP_GE_OQ);
-            let hi = if k.closed[a] {
-                _mm256_cmp_pd(va, splat(k.vhi[a]), _CMP_LE_OQ)
-            } else {
-                _mm256_cmp_pd(va, splat(k.vhi[a]), _CMP_LT_OQ)
-            };
-            mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
-        }
-        if _mm256_movemask_pd(mask) == 0 {
-            i += 4;
-            continue;
-        }
-        let Some((d, m)) = k.density4(v, mask) else {
+        let Some((d, m)) = k.owned_density4(v, mask) else {
             i += 4;
             continue;
         };

@@ -61,6 +61,30 @@ fn random_curve(rng: &mut Rng, max_y: f64) -> Curve {
     Curve::new(xs.into_iter().map(|x| (x, rng.range(0.0, max_y))).collect()).unwrap()
 }
 
+/// A random direction toward the light in camera coordinates: beside the
+/// eye in even cases (front to back), behind the volume in odd ones (back
+/// to front).
+fn light_dir(rng: &mut Rng, case: usize) -> DVec3 {
+    let mut dir = DVec3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(0.2, 1.0),
+    );
+    if case % 2 == 1 {
+        dir.z = -dir.z;
+    }
+    dir
+}
+
+/// The largest difference of any channel between two frames.
+fn max_diff(a: &Image, b: impl IntoIterator<Item = [f64; 4]>) -> f64 {
+    a.pixels
+        .iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..4).map(move |c| (x[c] as f64 - y[c]).abs()))
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn production_equals_scalar_reference_on_random_scenes() {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
@@ -95,15 +119,7 @@ fn production_equals_scalar_reference_on_random_scenes() {
             width: rng.int(16, 36),
             height: rng.int(16, 36),
         };
-        // Half the cases put the light behind the volume (back to front).
-        let mut dir = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(0.2, 1.0),
-        );
-        if case % 2 == 1 {
-            dir.z = -dir.z;
-        }
+        let dir = light_dir(&mut rng, case);
         let light = Light {
             dir: if case % 4 < 2 {
                 LightDir::Camera(dir)
@@ -134,16 +150,8 @@ fn production_equals_scalar_reference_on_random_scenes() {
         let shading = Shading::from(&light);
         let want = reference::render(&plan, &vol, &tf, shading);
         let got = production(&plan, &vol, &tf, shading);
-        let mut max = 0.0f64;
-        let mut covered = 0;
-        for (g, w) in got.pixels.iter().zip(&want) {
-            for c in 0..4 {
-                max = max.max((g[c] as f64 - w[c]).abs());
-            }
-            if w[3] > 0.01 {
-                covered += 1;
-            }
-        }
+        let max = max_diff(&got, want.iter().copied());
+        let covered = want.iter().filter(|w| w[3] > 0.01).count();
         assert!(max <= 1e-5, "case {case}: max abs difference {max:e}");
         worst = worst.max(max);
         assert!(
@@ -456,14 +464,7 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
             height: rng.int(20, 40),
             ..Camera::default()
         };
-        let mut dir = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(0.2, 1.0),
-        );
-        if case % 2 == 1 {
-            dir.z = -dir.z;
-        }
+        let dir = light_dir(&mut rng, case);
         let light = Light {
             dir: LightDir::Camera(dir),
             ambient: rng.range(0.0, 0.5),
@@ -481,12 +482,7 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
         let shading = Shading::from(&light);
         let want = reference::render(&plan, &vol, &tf, shading);
         let got = render_with(&plan, &vol, &tf, shading, Options::default());
-        let max = got
-            .pixels
-            .iter()
-            .zip(&want)
-            .flat_map(|(g, w)| (0..4).map(move |c| (g[c] as f64 - w[c]).abs()))
-            .fold(0.0, f64::max);
+        let max = max_diff(&got, want.iter().copied());
         assert!(max <= 1e-4, "case {case}: max abs difference {max:e}");
         // Count what the options saved, so the test is not vacuous.
         let minmax = MinMax::new(&Field::whole(&vol));
@@ -631,14 +627,7 @@ fn simd_eye_pass_equals_the_scalar_one() {
             height: rng.int(17, 41),
             ..Camera::default()
         };
-        let mut dir = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(0.2, 1.0),
-        );
-        if case % 2 == 1 {
-            dir.z = -dir.z; // back to front
-        }
+        let dir = light_dir(&mut rng, case);
         let light = Light {
             dir: LightDir::Camera(dir),
             ambient: rng.range(0.0, 0.4),
@@ -660,12 +649,7 @@ fn simd_eye_pass_equals_the_scalar_one() {
         };
         let a = render_with(&plan, &vol, &tf, shading, opts(true));
         let b = render_with(&plan, &vol, &tf, shading, opts(false));
-        let max = a
-            .pixels
-            .iter()
-            .zip(&b.pixels)
-            .flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs()))
-            .fold(0.0f32, f32::max);
+        let max = max_diff(&a, b.pixels.iter().map(|p| p.map(f64::from)));
         assert!(max < 1e-6, "case {case}: max difference {max:e}");
         assert!(
             a.pixels.iter().any(|p| p[3] > 0.05),
