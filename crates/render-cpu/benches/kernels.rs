@@ -84,15 +84,20 @@ fn classify_1k_samples(b: Bencher) {
     });
 }
 
+/// With skipping and termination (`true`) or every sample (`false`).
+fn options(skip: bool) -> Options {
+    if skip {
+        Options::default()
+    } else {
+        Options::EXACT
+    }
+}
+
 #[divan::bench(args = [false, true])]
 fn light_pass_64cube(b: Bencher, skip: bool) {
     let (d, tf, plan) = (blob(), tf(), plan());
     let m = MinMax::new(&Field::whole(&d));
-    let opts = if skip {
-        Options::default()
-    } else {
-        Options::EXACT
-    };
+    let opts = options(skip);
     b.bench(|| {
         light_pass(
             &plan,
@@ -109,11 +114,7 @@ fn light_pass_64cube(b: Bencher, skip: bool) {
 fn render_pass_64cube_128px(b: Bencher, skip: bool) {
     let (d, tf, plan) = (blob(), tf(), plan());
     let m = MinMax::new(&Field::whole(&d));
-    let opts = if skip {
-        Options::default()
-    } else {
-        Options::EXACT
-    };
+    let opts = options(skip);
     b.bench(|| {
         render_pass(
             &plan,
