@@ -2,7 +2,6 @@
 //! ghost voxels) at texture coordinates of the whole volume, and the
 //! min/max grid over bricks of voxels that empty-space skipping tests.
 
-use tvr_scene::DVec3;
 use tvr_volume::Densities;
 
 /// Edge of a skipping brick, in voxels.
@@ -43,25 +42,9 @@ impl<'a> Field<'a> {
         }
     }
 
-    /// Continuous voxel index `u·n − ½` of texture coordinate `u` (voxel
-    /// centres sit at `(i + ½)/n`).
-    #[inline(always)]
-    pub fn voxel_coords(&self, u: DVec3) -> [f64; 3] {
-        [
-            u.x * self.global[0] as f64 - 0.5,
-            u.y * self.global[1] as f64 - 0.5,
-            u.z * self.global[2] as f64 - 0.5,
-        ]
-    }
-
-    /// Trilinear, clamp-to-edge sample at texture coordinate `u`.
-    #[inline(always)]
-    pub fn sample(&self, u: DVec3) -> f64 {
-        self.sample_voxel(self.voxel_coords(u))
-    }
-
-    /// Trilinear, clamp-to-edge sample at continuous voxel index `x`, which
-    /// must lie in `[−1, n]` per axis (any owned sample does).
+    /// Trilinear, clamp-to-edge sample at continuous voxel index `x = u·n − ½`
+    /// (voxel centres sit at `(i + ½)/n`), which must lie in `[−1, n]` per
+    /// axis (any owned sample does).
     #[inline(always)]
     pub fn sample_voxel(&self, x: [f64; 3]) -> f64 {
         let stride = [1, self.dims[0], self.dims[0] * self.dims[1]];
