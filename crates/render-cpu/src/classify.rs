@@ -87,6 +87,59 @@ impl Classifier {
         )
     }
 
+    /// The tables of the AVX-512 kernels: see [`Fine`].
+    pub fn fine(&self) -> Fine {
+        // The finest power-of-two binning up to 2^16 with at most one
+        // segment start strictly inside any bin; past that the kernels
+        // step through the starts (`exact` false).
+        let mut bins = 4096usize;
+        let inside = |bins: usize| {
+            let mut count = vec![0u8; bins];
+            for &x in &self.xs {
+                let v = x * bins as f64;
+                let b = v.floor();
+                if b >= 0.0 && b < bins as f64 && v > b {
+                    count[b as usize] = count[b as usize].saturating_add(1);
+                }
+            }
+            count.iter().all(|&c| c <= 1)
+        };
+        while !inside(bins) && bins < 1 << 16 {
+            bins *= 2;
+        }
+        let exact = inside(bins);
+        let n = self.xs.len();
+        let (start, next): (Vec<i32>, Vec<f64>) = (0..bins)
+            .map(|b| {
+                let lo = b as f64 / bins as f64;
+                let s = self.xs.partition_point(|&x| x <= lo);
+                (s as i32, self.xs.get(s).copied().unwrap_or(f64::INFINITY))
+            })
+            .unzip();
+        let mut ends = self.xs.clone();
+        ends.push(f64::INFINITY);
+        // Segment 0 lies below the first start (constant); segment s ≥ 1
+        // is [xs[s−1], xs[s]).
+        let line = |c: usize| -> (Vec<f64>, Vec<f64>) {
+            std::iter::once((self.base[0][c], 0.0))
+                .chain((0..n).map(|j| {
+                    let s = self.slope[j][c];
+                    (self.base[j][c] - s * self.xs[j], s)
+                }))
+                .unzip()
+        };
+        let lines: [(Vec<f64>, Vec<f64>); 4] = std::array::from_fn(line);
+        Fine {
+            bins,
+            start,
+            next,
+            exact,
+            ends,
+            c0: lines.clone().map(|l| l.0),
+            slope: lines.map(|l| l.1),
+        }
+    }
+
     /// Channel `c` (0–3: R, G, B, A) at each segment start and its slope.
     pub fn channel_tables(&self, c: usize) -> (Vec<f64>, Vec<f64>) {
         (
@@ -128,6 +181,43 @@ impl Classifier {
     }
 }
 
+/// The curves for the AVX-512 kernels: a sample of density `d` finds its
+/// segment by two lookups in bin `⌊d·bins⌋` (the segment at the bin's low
+/// end, and the next segment start above it), and each channel is then
+/// `c0[s] + slope[s]·d`, one line per segment (the same line as
+/// [`Classifier::rgba`]'s up to rounding).
+#[derive(Debug, Clone)]
+pub struct Fine {
+    /// Bins over `[0, 1]` (a power of two, so `d·bins` is exact).
+    pub bins: usize,
+    /// Per bin `b`, the segment holding `b/bins`: the number of segment
+    /// starts at or below it.
+    pub start: Vec<i32>,
+    /// Per bin, the first segment start above `b/bins` (`+∞`: none).
+    pub next: Vec<f64>,
+    /// Whether every bin holds at most one start strictly inside it (then
+    /// `start + (d ≥ next)` is the segment); otherwise the kernels step on
+    /// through `ends`.
+    pub exact: bool,
+    /// Per segment `s`, where it ends (the start of `s + 1`; `+∞` last).
+    pub ends: Vec<f64>,
+    /// Per channel (R, G, B, A) and segment, the line `c0 + slope·d`.
+    pub c0: [Vec<f64>; 4],
+    pub slope: [Vec<f64>; 4],
+}
+
+impl Fine {
+    /// The segment of density `d` (what the kernels compute in lanes).
+    pub fn segment(&self, d: f64) -> usize {
+        let b = (d * self.bins as f64).clamp(0.0, self.bins as f64 - 1.0) as usize;
+        let mut s = self.start[b] as usize + usize::from(d >= self.next[b]);
+        while d >= self.ends[s] {
+            s += 1;
+        }
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,5 +252,40 @@ mod tests {
         assert_eq!(c.max_alpha(0.0, 0.2), 0.0);
         assert!(c.max_alpha(0.0, 0.2 + 1e-9) > 0.0);
         assert_eq!(c.max_alpha(0.24, 0.26), 1.0);
+        // The lines of the AVX-512 tables give the same values.
+        let f = c.fine();
+        assert!(f.exact);
+        for i in 0..=10_000 {
+            let d = i as f64 / 10_000.0;
+            let s = f.segment(d);
+            for k in 0..4 {
+                let v = f.c0[k][s] + f.slope[k][s] * d;
+                assert!((v - c.rgba(d)[k]).abs() < 1e-12, "d = {d}, channel {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn fine_tables_find_close_starts() {
+        // Two starts 1e-6 apart: no binning up to 2^16 separates them.
+        let tf = TransferFunction {
+            curves: [
+                Curve::new(vec![(0.3, 0.0), (0.5, 1.0)]).unwrap(),
+                Curve::new(vec![(0.300001, 1.0), (0.6, 0.0)]).unwrap(),
+                Curve::constant(0.4),
+                Curve::new(vec![(0.2, 0.0), (0.3000005, 1.0), (0.7, 0.1)]).unwrap(),
+            ],
+        };
+        let c = Classifier::new(&tf);
+        let f = c.fine();
+        assert!(!f.exact);
+        for i in 0..=20_000 {
+            let d = 0.29995 + i as f64 * 1e-8;
+            let s = f.segment(d);
+            for k in 0..4 {
+                let v = f.c0[k][s] + f.slope[k][s] * d;
+                assert!((v - c.rgba(d)[k]).abs() < 1e-9, "d = {d}, channel {k}");
+            }
+        }
     }
 }

@@ -20,6 +20,7 @@ mod light;
 mod passes;
 pub mod reference;
 mod simd;
+mod simd512;
 mod spans;
 
 pub use ceiling::trilinear_rate;
@@ -27,7 +28,7 @@ pub use classify::Classifier;
 pub use field::{Field, MinMax, BRICK};
 pub use light::{scatter_sigma, LightBuffer};
 pub use passes::{
-    light_pass, render_pass, screen_rect, Options, PassStats, EYE_EPSILON, LIGHT_EPSILON,
+    light_pass, render_pass, screen_rect, Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON,
 };
 use tvr_scene::DVec3;
 

@@ -25,9 +25,36 @@ pub struct Options {
     /// (front-to-back order only), and light texels whose transmittance is
     /// below [`LIGHT_EPSILON`]/`k_d` (without scattering).
     pub terminate: bool,
-    /// Use the AVX2 kernels where the CPU has them (the same arithmetic;
-    /// off only to compare the two).
-    pub simd: bool,
+    /// The widest vector kernels the passes may use, each only where the
+    /// CPU has it (the same arithmetic; narrower only to compare them).
+    pub simd: Simd,
+}
+
+/// Vector kernels of the row loops, narrowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    /// The plain loops.
+    Scalar,
+    /// Four `f64` lanes (AVX2 + FMA).
+    Avx2,
+    /// Eight `f64` lanes (AVX-512 F + VL).
+    Avx512,
+}
+
+impl Simd {
+    /// The widest of `self` that this CPU runs.
+    pub fn available(self) -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self >= Simd::Avx512 && *HAS_AVX512 {
+                return Simd::Avx512;
+            }
+            if self >= Simd::Avx2 && *HAS_AVX2 {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Scalar
+    }
 }
 
 impl Default for Options {
@@ -35,7 +62,7 @@ impl Default for Options {
         Options {
             skip_empty: true,
             terminate: true,
-            simd: true,
+            simd: Simd::Avx512,
         }
     }
 }
@@ -45,7 +72,7 @@ impl Options {
     pub const EXACT: Options = Options {
         skip_empty: false,
         terminate: false,
-        simd: true,
+        simd: Simd::Avx512,
     };
 }
 
@@ -174,8 +201,10 @@ struct Ctx<'a> {
     /// one expression for every rank.
     vlo: [f64; 3],
     vhi: [f64; 3],
-    /// Tables of the AVX2 light kernel, when it runs.
+    /// Tables of the vector kernels, when they run.
     simd: Option<SimdTables>,
+    /// Which kernels run.
+    level: Simd,
 }
 
 /// What the AVX2 light kernel gathers from.
@@ -187,6 +216,7 @@ struct SimdTables {
     start: Vec<i32>,
     rgb0: [Vec<f64>; 3],
     rgb_slope: [Vec<f64>; 3],
+    fine: crate::classify::Fine,
 }
 
 impl<'a> Ctx<'a> {
@@ -230,7 +260,8 @@ impl<'a> Ctx<'a> {
                 b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
             })
         });
-        let simd = (opts.simd && *HAS_AVX2).then(|| {
+        let level = opts.simd.available();
+        let simd = (level > Simd::Scalar).then(|| {
             let (xs, alpha0, slope, start) = cls.alpha_tables();
             let rgb: [(Vec<f64>, Vec<f64>); 3] = std::array::from_fn(|c| cls.channel_tables(c));
             SimdTables {
@@ -244,6 +275,7 @@ impl<'a> Ctx<'a> {
                 start,
                 rgb0: rgb.clone().map(|t| t.0),
                 rgb_slope: rgb.map(|t| t.1),
+                fine: cls.fine(),
             }
         });
         let n = DVec3::new(
@@ -268,6 +300,7 @@ impl<'a> Ctx<'a> {
             vlo: std::array::from_fn(|a| region.lo[a] * n[a] - 0.5),
             vhi: std::array::from_fn(|a| region.hi[a] * n[a] - 0.5),
             simd,
+            level,
         }
     }
 
@@ -286,6 +319,11 @@ impl<'a> Ctx<'a> {
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = &self.simd {
             let kernel = self.kernel(t, base, step_i, exponent);
+            if kernel.fits() && self.level == Simd::Avx512 {
+                // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
+                // and the indices fit.
+                return unsafe { crate::simd512::light_row(&kernel, &t.fine, row, x0, x1) };
+            }
             if kernel.fits() {
                 let mut tail = |r: &mut [f64], a: usize, b: usize| {
                     // SAFETY: the CPU has AVX2 and FMA (checked at run time).
@@ -350,15 +388,17 @@ impl<'a> Ctx<'a> {
         n
     }
 
-    /// One row of the eye pass over the pixels `range` of `row` (rays
-    /// alike), drawing slice plane `c` with light buffer `light`; returns
+    /// One row of the eye pass over pixels `x0..=x1` of `px` (rays by
+    /// `ray`), drawing slice plane `c` with light buffer `light`; returns
     /// the samples evaluated.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn eye_row(
         &self,
-        row: &mut [[f64; 4]],
-        rays: &[PixelRay],
-        range: std::ops::RangeInclusive<usize>,
+        px: &mut Pixels<'_>,
+        ray: RayRow,
+        x0: usize,
+        x1: usize,
         c: f64,
         eye_h: f64,
         light: &LightBuffer,
@@ -368,14 +408,16 @@ impl<'a> Ctx<'a> {
             let k = self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0);
             if k.fits() {
                 let plan = self.plan;
-                let e = crate::simd::EyeKernel {
+                let e = crate::simd::EyeRow {
                     k,
                     rgb0: [&t.rgb0[0], &t.rgb0[1], &t.rgb0[2]],
                     rgb_slope: [&t.rgb_slope[0], &t.rgb_slope[1], &t.rgb_slope[2]],
                     eye: plan.eye,
                     scale: self.scale,
                     offset: self.offset,
+                    h: plan.h,
                     plane: c - eye_h,
+                    ray,
                     stop: self.eye_stop,
                     ka: self.shading.ambient,
                     kd: self.shading.diffuse,
@@ -386,44 +428,52 @@ impl<'a> Ctx<'a> {
                     e_y: plan.light.e_y,
                     half_width: plan.light.a,
                 };
-                let mut tail = |r: &mut [[f64; 4]], a: usize, b: usize| {
+                if self.level == Simd::Avx512 {
+                    // SAFETY: the CPU has AVX-512 F and VL (`level` says
+                    // so), and the indices fit (checked just above).
+                    return unsafe { crate::simd512::eye_row(&e, &t.fine, px, x0, x1) };
+                }
+                let mut tail = |p: &mut Pixels<'_>, a: usize, b: usize| {
                     // SAFETY: the CPU has AVX2 and FMA (checked at run time).
-                    unsafe { self.eye_row_avx2(r, rays, a..=b, c, eye_h, light) }
+                    unsafe { self.eye_row_avx2(p, ray, a, b, c, eye_h, light) }
                 };
-                let (x0, x1) = (*range.start(), *range.end());
                 // SAFETY: AVX2 and FMA are there (`simd` is only set then),
                 // and the indices fit (checked just above).
-                return unsafe { crate::simd::eye_row(&e, row, rays, x0, x1, &mut tail) };
+                return unsafe { crate::simd::eye_row(&e, px, x0, x1, &mut tail) };
             }
         }
         #[cfg(target_arch = "x86_64")]
         if *HAS_AVX2 {
             // SAFETY: the CPU has AVX2 and FMA (checked at run time).
-            return unsafe { self.eye_row_avx2(row, rays, range, c, eye_h, light) };
+            return unsafe { self.eye_row_avx2(px, ray, x0, x1, c, eye_h, light) };
         }
-        self.eye_row_body(row, rays, range, c, eye_h, light)
+        self.eye_row_body(px, ray, x0, x1, c, eye_h, light)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn eye_row_avx2(
         &self,
-        row: &mut [[f64; 4]],
-        rays: &[PixelRay],
-        range: std::ops::RangeInclusive<usize>,
+        px: &mut Pixels<'_>,
+        ray: RayRow,
+        x0: usize,
+        x1: usize,
         c: f64,
         eye_h: f64,
         light: &LightBuffer,
     ) -> u64 {
-        self.eye_row_body(row, rays, range, c, eye_h, light)
+        self.eye_row_body(px, ray, x0, x1, c, eye_h, light)
     }
 
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn eye_row_body(
         &self,
-        row: &mut [[f64; 4]],
-        rays: &[PixelRay],
-        range: std::ops::RangeInclusive<usize>,
+        px: &mut Pixels<'_>,
+        ray: RayRow,
+        x0: usize,
+        x1: usize,
         c: f64,
         eye_h: f64,
         light: &LightBuffer,
@@ -431,17 +481,19 @@ impl<'a> Ctx<'a> {
         let plan = self.plan;
         let (ka, kd) = (self.shading.ambient, self.shading.diffuse);
         let mut n = 0;
-        for xi in range {
-            if row[xi][3] >= self.eye_stop {
+        for xi in x0..=x1 {
+            let dst_a = px.alpha[xi];
+            if dst_a >= self.eye_stop {
                 continue;
             }
-            let ray = rays[xi];
-            // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
-            let t = (c - eye_h) * ray.inv_dh;
-            if t.is_nan() || t <= 0.0 || !ray.inv_dh.is_finite() {
+            // The unnormalised ray D meets plane x·h = c at eye + t·D,
+            // t = (c − eye·h)/(D·h).
+            let dir = ray.d0 + (xi + ray.column) as f64 * ray.dx;
+            let t = (c - eye_h) / dir.dot(plan.h);
+            if !(t > 0.0 && t < f64::INFINITY) {
                 continue;
             }
-            let p = plan.eye + t * ray.dir;
+            let p = plan.eye + t * dir;
             let v = p * self.scale + self.offset;
             if !self.owns_voxel(v) {
                 continue;
@@ -456,22 +508,28 @@ impl<'a> Ctx<'a> {
                 continue;
             }
             // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-            let alpha = 1.0 - transmit(a, ray.exponent);
-            // Contribution α'·c·(k_a + k_d·T_k).
+            let alpha = 1.0 - transmit(a, px.exps[xi]);
+            // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
             let wgt = alpha * (ka + kd * light.lookup(&plan.light, p));
-            let src = [wgt * col[0], wgt * col[1], wgt * col[2], alpha];
-            let dst = &mut row[xi];
-            if plan.front_to_back {
-                let tr = 1.0 - dst[3];
-                for ch in 0..4 {
-                    dst[ch] += tr * src[ch];
-                }
+            let tr = if plan.front_to_back {
+                1.0 - dst_a
             } else {
-                let tr = 1.0 - alpha;
-                for ch in 0..4 {
-                    dst[ch] = src[ch] + tr * dst[ch];
-                }
+                1.0 - alpha
+            };
+            let planes = [&mut px.red[xi], &mut px.green[xi], &mut px.blue[xi]];
+            for (ch, dst) in planes.into_iter().enumerate() {
+                let src = wgt * col[ch];
+                *dst = if plan.front_to_back {
+                    *dst + tr * src
+                } else {
+                    src + tr * *dst
+                };
             }
+            px.alpha[xi] = if plan.front_to_back {
+                dst_a + tr * alpha
+            } else {
+                alpha + tr * dst_a
+            };
         }
         n
     }
@@ -624,14 +682,36 @@ pub fn light_pass(
     (light, PassStats { samples })
 }
 
-/// One pixel's ray, precomputed for the frame.
-#[derive(Clone, Copy)]
-pub(crate) struct PixelRay {
-    pub dir: DVec3,
-    /// `1/(dir·h)`: the ray parameter per unit of plane offset.
-    pub inv_dh: f64,
-    /// `Δ/|dir·h|/δ`, the eye's opacity-correction exponent.
-    pub exponent: f64,
+/// One row of the eye buffer, as planes of `f64` (red, green, blue,
+/// alpha), and each pixel's opacity-correction exponent `Δ/|dir·h|/δ`.
+pub(crate) struct Pixels<'a> {
+    pub red: &'a mut [f64],
+    pub green: &'a mut [f64],
+    pub blue: &'a mut [f64],
+    pub alpha: &'a mut [f64],
+    pub exps: &'a [f64],
+}
+
+impl Pixels<'_> {
+    /// Whether pixels `x0..=x1` lie in every plane.
+    pub fn fits(&self, x0: usize, x1: usize) -> bool {
+        let w = self.alpha.len();
+        (x1 < w || x0 > x1)
+            && self.red.len() == w
+            && self.green.len() == w
+            && self.blue.len() == w
+            && self.exps.len() == w
+    }
+}
+
+/// The rays of one pixel row: pixel `x` of the image (column `x − column`
+/// of the row) looks along the unnormalised `d0 + x·dx`, which
+/// [`tvr_scene::Camera::ray_dir`] normalises.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RayRow {
+    pub d0: DVec3,
+    pub dx: DVec3,
+    pub column: usize,
 }
 
 /// Pass 2: the region rendered with `light` as its initial light buffer,
@@ -651,19 +731,29 @@ pub fn render_pass(
         ctx.eye_stop = 2.0;
     }
     let rect = screen_rect(plan, region);
-    let mut acc = vec![[0.0f64; 4]; rect.area()];
-    let rays: Vec<PixelRay> = (0..rect.area())
+    // Row y of the framelet holds its red, green, blue and alpha planes,
+    // `rect.w` each, one after another.
+    let mut acc = vec![0.0f64; 4 * rect.area()];
+    let exps: Vec<f64> = (0..rect.area())
         .map(|n| {
             let (x, y) = (rect.x + n % rect.w.max(1), rect.y + n / rect.w.max(1));
-            let dir = plan.camera.ray_dir(&plan.basis, x, y);
-            let dh = dir.dot(plan.h);
-            PixelRay {
-                dir,
-                inv_dh: 1.0 / dh,
-                exponent: plan.eye_exponent(dir),
-            }
+            plan.eye_exponent(plan.camera.ray_dir(&plan.basis, x, y))
         })
         .collect();
+    let ray_row = |y: usize| {
+        // Camera::ray_dir before normalising: f + a·r + b·u with
+        // a = (2(x + ½)/W − 1)·t·W/H, linear in x.
+        let cam = &plan.camera;
+        let t = cam.tan_half_fov();
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        let b = (1.0 - 2.0 * (y as f64 + 0.5) / h) * t;
+        let bs = &plan.basis;
+        RayRow {
+            d0: bs.f + (t / h - t * w / h) * bs.r + b * bs.u,
+            dx: (2.0 * t / h) * bs.r,
+            column: rect.x,
+        }
+    };
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
     for k in region.slice_range(plan.slices) {
@@ -690,19 +780,17 @@ pub fn render_pass(
             let y1 = b.y1.min(rect.y + rect.h - 1);
             if x0 <= x1 && y0 <= y1 {
                 let lt = &light;
-                let ry = &rays;
                 let sp = &spans;
-                let rows = &mut acc[(y0 - rect.y) * rect.w..(y1 - rect.y + 1) * rect.w];
+                let rows = &mut acc[4 * (y0 - rect.y) * rect.w..4 * (y1 - rect.y + 1) * rect.w];
                 let count: u64 = rows
-                    .par_chunks_mut(rect.w)
+                    .par_chunks_mut(4 * rect.w)
                     .with_min_len(rows_per_task(y1 + 1 - y0))
                     .enumerate()
                     .map(|(dy, row)| {
-                        let base = (y0 - rect.y + dy) * rect.w;
-                        let mut n = 0;
+                        let y = y0 + dy;
                         let (sx0, sx1) = match sp {
                             None => (x0, x1),
-                            Some(s) => match s.get(y0 + dy, k) {
+                            Some(s) => match s.get(y, k) {
                                 None => return 0,
                                 Some((a, z)) => (a.max(x0), z.min(x1)),
                             },
@@ -710,16 +798,26 @@ pub fn render_pass(
                         if sx0 > sx1 {
                             return 0;
                         }
-                        let range = (sx0 - rect.x)..=(sx1 - rect.x);
-                        n += ctx.eye_row(
-                            &mut row[..],
-                            &ry[base..base + rect.w],
-                            range,
+                        let (red, rest) = row.split_at_mut(rect.w);
+                        let (green, rest) = rest.split_at_mut(rect.w);
+                        let (blue, alpha) = rest.split_at_mut(rect.w);
+                        let base = (y - rect.y) * rect.w;
+                        let mut px = Pixels {
+                            red,
+                            green,
+                            blue,
+                            alpha,
+                            exps: &exps[base..base + rect.w],
+                        };
+                        ctx.eye_row(
+                            &mut px,
+                            ray_row(y),
+                            sx0 - rect.x,
+                            sx1 - rect.x,
                             c,
                             eye_h,
                             lt,
-                        );
-                        n
+                        )
                     })
                     .sum();
                 ctx.samples.fetch_add(count, Ordering::Relaxed);
@@ -732,13 +830,23 @@ pub fn render_pass(
             ctx.light_slice(&mut light, k, c, &poly);
         }
     }
-    let pixels = acc
-        .iter()
-        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32, p[3] as f32])
+    let pixels = (0..rect.area())
+        .map(|n| {
+            let (x, y) = (n % rect.w, n / rect.w);
+            std::array::from_fn(|ch| acc[(4 * y + ch) * rect.w + x] as f32)
+        })
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
     (Framelet { rect, pixels }, PassStats { samples })
 }
+
+/// Whether this CPU runs the AVX-512 kernels.
+#[cfg(target_arch = "x86_64")]
+static HAS_AVX512: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
+    *HAS_AVX2
+        && std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512vl")
+});
 
 /// Whether this CPU runs the AVX2 + FMA builds of the row loops.
 #[cfg(target_arch = "x86_64")]

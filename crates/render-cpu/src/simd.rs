@@ -9,7 +9,7 @@ use std::arch::x86_64::*;
 use tvr_scene::DVec3;
 
 use crate::field::BRICK;
-use crate::passes::PixelRay;
+use crate::passes::{Pixels, RayRow};
 
 /// What the kernel reads, laid out for gathers.
 pub(crate) struct LightKernel<'a> {
@@ -53,7 +53,7 @@ impl LightKernel<'_> {
     /// region owns, and the mask less the lanes it does not own or that lie
     /// in empty bricks; `None` when no lane is left.
     #[inline(always)]
-    unsafe fn owned_density4(
+    pub(crate) unsafe fn owned_density4(
         &self,
         v: [__m256d; 3],
         mut mask: __m256d,
@@ -314,18 +314,22 @@ pub(crate) unsafe fn light_row(
 }
 
 /// The eye pass's row loop: the sampler and tables of a [`LightKernel`]
-/// plus what drawing a slice into the eye buffer needs.
-pub(crate) struct EyeKernel<'a> {
+/// plus what drawing a slice into a row of the eye buffer needs.
+pub(crate) struct EyeRow<'a> {
     /// Sampling and the opacity tables.
     pub k: LightKernel<'a>,
     /// Colour at each segment start and its slope, R, G, B.
     pub rgb0: [&'a [f64]; 3],
     pub rgb_slope: [&'a [f64]; 3],
-    /// The eye, world to voxel index `p·scale + offset`, and `c − eye·h`.
+    /// The eye, world to voxel index `p·scale + offset`, the half vector
+    /// and `c − eye·h`.
     pub eye: DVec3,
     pub scale: DVec3,
     pub offset: DVec3,
+    pub h: DVec3,
     pub plane: f64,
+    /// The row's rays.
+    pub ray: RayRow,
     /// Pixels at or above this alpha are done.
     pub stop: f64,
     /// `k_a`, `k_d`; front to back or back to front.
@@ -341,54 +345,63 @@ pub(crate) struct EyeKernel<'a> {
 }
 
 /// The scalar loop over pixels `a..=b` of a row, for the last pixels.
-pub(crate) type EyeTail<'a> = dyn FnMut(&mut [[f64; 4]], usize, usize) -> u64 + 'a;
+pub(crate) type EyeTail<'a> = dyn FnMut(&mut Pixels<'_>, usize, usize) -> u64 + 'a;
 
-/// Draws slice plane `c` into pixels `x0..=x1` of `row` (rays alike), four
-/// at a time, as the scalar loop does; the last pixels that do not fill
-/// four lanes go to `scalar_tail`. Returns samples evaluated.
+/// Draws slice plane `c` into pixels `x0..=x1` of a row, four at a time,
+/// as the scalar loop does; the last pixels that do not fill four lanes go
+/// to `scalar_tail`. Returns samples evaluated.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA, and `e.k.fits()`.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn eye_row(
-    e: &EyeKernel<'_>,
-    row: &mut [[f64; 4]],
-    rays: &[PixelRay],
+    e: &EyeRow<'_>,
+    px: &mut Pixels<'_>,
     x0: usize,
     x1: usize,
     scalar_tail: &mut EyeTail<'_>,
 ) -> u64 {
+    assert!(px.fits(x0, x1));
     let k = &e.k;
     let mut n = 0u64;
     let mut i = x0;
     let r1 = e.res as f64 - 1.0;
     let kk = e.res as f64 / (2.0 * e.half_width);
     while i + 3 <= x1 {
-        let acc = _mm256_setr_pd(row[i][3], row[i + 1][3], row[i + 2][3], row[i + 3][3]);
+        let aptr = px.alpha.as_mut_ptr().add(i);
+        let acc = _mm256_loadu_pd(aptr);
         let mut mask = _mm256_cmp_pd(acc, splat(e.stop), _CMP_LT_OQ);
-        let ray = [rays[i], rays[i + 1], rays[i + 2], rays[i + 3]];
-        let inv = _mm256_setr_pd(ray[0].inv_dh, ray[1].inv_dh, ray[2].inv_dh, ray[3].inv_dh);
-        // The ray meets plane x·h = c at t = (c − eye·h)/(dir·h).
-        let t = _mm256_mul_pd(splat(e.plane), inv);
-        let finite = _mm256_cmp_pd(
-            _mm256_andnot_pd(splat(-0.0), inv),
-            splat(f64::INFINITY),
-            _CMP_LT_OQ,
+        // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
+        // eye + t·D, t = (c − eye·h)/(D·h).
+        let c = (i + e.ray.column) as f64;
+        let x = _mm256_setr_pd(c, c + 1.0, c + 2.0, c + 3.0);
+        let (d0, dx) = (e.ray.d0, e.ray.dx);
+        let dir = [
+            _mm256_fmadd_pd(x, splat(dx.x), splat(d0.x)),
+            _mm256_fmadd_pd(x, splat(dx.y), splat(d0.y)),
+            _mm256_fmadd_pd(x, splat(dx.z), splat(d0.z)),
+        ];
+        let dh = _mm256_fmadd_pd(
+            dir[2],
+            splat(e.h.z),
+            _mm256_fmadd_pd(dir[1], splat(e.h.y), _mm256_mul_pd(dir[0], splat(e.h.x))),
         );
+        let t = _mm256_div_pd(splat(e.plane), dh);
         mask = _mm256_and_pd(
             mask,
-            _mm256_and_pd(finite, _mm256_cmp_pd(t, splat(0.0), _CMP_GT_OQ)),
+            _mm256_and_pd(
+                _mm256_cmp_pd(t, splat(f64::INFINITY), _CMP_LT_OQ),
+                _mm256_cmp_pd(t, splat(0.0), _CMP_GT_OQ),
+            ),
         );
         if _mm256_movemask_pd(mask) == 0 {
             i += 4;
             continue;
         }
-        let dir =
-            |a: usize| _mm256_setr_pd(ray[0].dir[a], ray[1].dir[a], ray[2].dir[a], ray[3].dir[a]);
         let p = [
-            _mm256_fmadd_pd(t, dir(0), splat(e.eye.x)),
-            _mm256_fmadd_pd(t, dir(1), splat(e.eye.y)),
-            _mm256_fmadd_pd(t, dir(2), splat(e.eye.z)),
+            _mm256_fmadd_pd(t, dir[0], splat(e.eye.x)),
+            _mm256_fmadd_pd(t, dir[1], splat(e.eye.y)),
+            _mm256_fmadd_pd(t, dir[2], splat(e.eye.z)),
         ];
         let v = [
             _mm256_fmadd_pd(p[0], splat(e.scale.x), splat(e.offset.x)),
@@ -411,17 +424,11 @@ pub(crate) unsafe fn eye_row(
         };
         let a = at(k.alpha0, k.slope);
         let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(a, splat(0.0), _CMP_GT_OQ));
-        let bits = _mm256_movemask_pd(opaque);
-        if bits == 0 {
+        if _mm256_movemask_pd(opaque) == 0 {
             i += 4;
             continue;
         }
-        let exps = _mm256_setr_pd(
-            ray[0].exponent,
-            ray[1].exponent,
-            ray[2].exponent,
-            ray[3].exponent,
-        );
+        let exps = _mm256_loadu_pd(px.exps.as_ptr().add(i));
         // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
         let alpha = _mm256_sub_pd(splat(1.0), transmit4(a, exps));
         // T_k by a bilinear lookup at p, indices clamped to [0, R − 1].
@@ -452,41 +459,38 @@ pub(crate) unsafe fn eye_row(
         let la = _mm256_fmadd_pd(fs, _mm256_sub_pd(t10, t00), t00);
         let lb = _mm256_fmadd_pd(fs, _mm256_sub_pd(t11, t01), t01);
         let tk = _mm256_fmadd_pd(fq, _mm256_sub_pd(lb, la), la);
-        // Contribution α'·c·(k_a + k_d·T_k).
+        // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
         let w = _mm256_mul_pd(alpha, _mm256_fmadd_pd(splat(e.kd), tk, splat(e.ka)));
-        let mut src = [[0.0f64; 4]; 4];
-        for (c, lane) in [0usize, 1, 2].iter().zip(0..) {
-            let col = _mm256_mul_pd(w, at(e.rgb0[*c], e.rgb_slope[*c]));
-            let mut out = [0.0f64; 4];
-            _mm256_storeu_pd(out.as_mut_ptr(), col);
-            for l in 0..4 {
-                src[l][lane] = out[l];
-            }
-        }
-        let mut al = [0.0f64; 4];
-        _mm256_storeu_pd(al.as_mut_ptr(), alpha);
-        for l in 0..4 {
-            if bits & (1 << l) == 0 {
-                continue;
-            }
-            src[l][3] = al[l];
-            let dst = &mut row[i + l];
-            if e.front_to_back {
-                let tr = 1.0 - dst[3];
-                for ch in 0..4 {
-                    dst[ch] += tr * src[l][ch];
-                }
+        let tr = if e.front_to_back {
+            _mm256_sub_pd(splat(1.0), acc)
+        } else {
+            _mm256_sub_pd(splat(1.0), alpha)
+        };
+        let planes = [
+            px.red.as_mut_ptr().add(i),
+            px.green.as_mut_ptr().add(i),
+            px.blue.as_mut_ptr().add(i),
+        ];
+        for (c, &ptr) in planes.iter().enumerate() {
+            let src = _mm256_mul_pd(w, at(e.rgb0[c], e.rgb_slope[c]));
+            let dst = _mm256_loadu_pd(ptr);
+            let out = if e.front_to_back {
+                _mm256_fmadd_pd(tr, src, dst)
             } else {
-                let tr = 1.0 - al[l];
-                for ch in 0..4 {
-                    dst[ch] = src[l][ch] + tr * dst[ch];
-                }
-            }
+                _mm256_fmadd_pd(tr, dst, src)
+            };
+            _mm256_storeu_pd(ptr, _mm256_blendv_pd(dst, out, opaque));
         }
+        let out = if e.front_to_back {
+            _mm256_fmadd_pd(tr, alpha, acc)
+        } else {
+            _mm256_fmadd_pd(tr, acc, alpha)
+        };
+        _mm256_storeu_pd(aptr, _mm256_blendv_pd(acc, out, opaque));
         i += 4;
     }
     if i <= x1 {
-        n += scalar_tail(row, i, x1);
+        n += scalar_tail(px, i, x1);
     }
     n
 }

@@ -3,7 +3,7 @@
 
 use tvr_composite::Image;
 use tvr_render_cpu::{
-    light_pass, reference, render_pass, Field, LightBuffer, MinMax, Options, Region, Shading,
+    light_pass, reference, render_pass, Field, LightBuffer, MinMax, Options, Simd, Region, Shading,
 };
 use tvr_scene::{Camera, DVec3, Light, LightDir};
 use tvr_slicing::Plan;
@@ -503,7 +503,7 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
         let skip = count(Options {
             skip_empty: true,
             terminate: false,
-            simd: true,
+            simd: Simd::Avx512,
         });
         let both = count(Options::default());
         if skip < exact {
@@ -521,6 +521,19 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
         stopped >= 4,
         "termination saved work in only {stopped} of 16 cases"
     );
+}
+
+/// The vector kernels this CPU runs (none elsewhere: then the SIMD tests
+/// compare nothing, and say so).
+fn vector_levels() -> Vec<Simd> {
+    let levels: Vec<Simd> = [Simd::Avx2, Simd::Avx512]
+        .into_iter()
+        .filter(|&l| l.available() == l)
+        .collect();
+    if levels.is_empty() {
+        eprintln!("this CPU runs no vector kernels: nothing to compare");
+    }
+    levels
 }
 
 #[test]
@@ -568,7 +581,7 @@ fn simd_light_pass_equals_the_scalar_one() {
             rng.int(8, 70),
         );
         let minmax = MinMax::new(&Field::whole(&vol));
-        let run = |simd| {
+        let run = |simd: Simd| {
             light_pass(
                 &plan,
                 Field::whole(&vol).with_minmax(&minmax),
@@ -581,18 +594,21 @@ fn simd_light_pass_equals_the_scalar_one() {
                 },
             )
         };
-        let ((a, sa), (b, sb)) = (run(true), run(false));
-        assert_eq!(sa.samples, sb.samples, "case {case}: samples");
-        let max =
-            a.t.iter()
-                .zip(&b.t)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max);
-        assert!(max < 1e-12, "case {case}: max difference {max:e}");
-        assert!(
-            a.t.iter().any(|&t| t < 0.9),
-            "case {case}: the light must be attenuated"
-        );
+        let (b, sb) = run(Simd::Scalar);
+        for level in vector_levels() {
+            let (a, sa) = run(level);
+            assert_eq!(sa.samples, sb.samples, "case {case}, {level:?}: samples");
+            let max =
+                a.t.iter()
+                    .zip(&b.t)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
+            assert!(max < 1e-12, "case {case}, {level:?}: max difference {max:e}");
+            assert!(
+                a.t.iter().any(|&t| t < 0.9),
+                "case {case}: the light must be attenuated"
+            );
+        }
     }
 }
 
@@ -647,13 +663,15 @@ fn simd_eye_pass_equals_the_scalar_one() {
             simd,
             ..Options::default()
         };
-        let a = render_with(&plan, &vol, &tf, shading, opts(true));
-        let b = render_with(&plan, &vol, &tf, shading, opts(false));
-        let max = max_diff(&a, b.pixels.iter().map(|p| p.map(f64::from)));
-        assert!(max < 1e-6, "case {case}: max difference {max:e}");
-        assert!(
-            a.pixels.iter().any(|p| p[3] > 0.05),
-            "case {case}: nothing drawn"
-        );
+        let b = render_with(&plan, &vol, &tf, shading, opts(Simd::Scalar));
+        for level in vector_levels() {
+            let a = render_with(&plan, &vol, &tf, shading, opts(level));
+            let max = max_diff(&a, b.pixels.iter().map(|p| p.map(f64::from)));
+            assert!(max < 1e-6, "case {case}, {level:?}: max difference {max:e}");
+            assert!(
+                a.pixels.iter().any(|p| p[3] > 0.05),
+                "case {case}: nothing drawn"
+            );
+        }
     }
 }

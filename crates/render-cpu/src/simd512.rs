@@ -1,0 +1,396 @@
+//! The row loops on AVX-512: eight samples per step in double precision,
+//! the same arithmetic as the scalar loops, with mask registers instead of
+//! blends and branches, masked gathers (inactive lanes load nothing), no
+//! scalar tail (the last step is masked), and the curves found by two
+//! lookups in a fine binning ([`crate::classify::Fine`]). Chosen at run
+//! time where the CPU has AVX-512 F and VL.
+
+#![cfg(target_arch = "x86_64")]
+
+use std::arch::x86_64::*;
+
+use crate::classify::Fine;
+use crate::field::BRICK;
+use crate::passes::Pixels;
+use crate::simd::{EyeRow, LightKernel};
+
+#[inline(always)]
+unsafe fn sp(x: f64) -> __m512d {
+    _mm512_set1_pd(x)
+}
+
+/// Lanes `0..n` of eight (`n ≥ 8`: all).
+#[inline(always)]
+fn first(n: usize) -> __mmask8 {
+    if n >= 8 {
+        0xff
+    } else {
+        ((1u32 << n) - 1) as __mmask8
+    }
+}
+
+/// `i, i + 1, …, i + 7` as `f64` lanes.
+#[inline(always)]
+unsafe fn iota(i: usize) -> __m512d {
+    _mm512_add_pd(sp(i as f64), _mm512_setr_pd(0., 1., 2., 3., 4., 5., 6., 7.))
+}
+
+/// Voxel index `v` per axis to (lower neighbour, step to the upper one,
+/// fraction) in the held grid, clamped so every lane's index is valid:
+/// `crate::simd::axis` in eight lanes.
+#[inline(always)]
+unsafe fn axis8(v: __m512d, n: usize, origin: usize, held: usize) -> (__m256i, __m256i, __m512d) {
+    let nf = n as f64;
+    let shifted = _mm512_min_pd(_mm512_max_pd(_mm512_add_pd(v, sp(1.0)), sp(0.0)), sp(nf));
+    let fl = _mm512_sub_pd(
+        _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(shifted),
+        sp(1.0),
+    );
+    let frac = _mm512_sub_pd(v, fl);
+    let i0 = _mm512_max_pd(fl, sp(0.0));
+    let i1 = _mm512_min_pd(_mm512_add_pd(fl, sp(1.0)), sp(nf - 1.0));
+    let o = sp(origin as f64);
+    let hi = sp(held as f64 - 1.0);
+    let l0 = _mm512_min_pd(_mm512_max_pd(_mm512_sub_pd(i0, o), sp(0.0)), hi);
+    let l1 = _mm512_min_pd(_mm512_max_pd(_mm512_sub_pd(i1, o), sp(0.0)), hi);
+    let l0i = _mm512_cvttpd_epi32(l0);
+    let l1i = _mm512_cvttpd_epi32(l1);
+    (l0i, _mm256_sub_epi32(l1i, l0i), frac)
+}
+
+impl LightKernel<'_> {
+    /// Densities at eight voxel indices `v` for the lanes of `m` the region
+    /// owns outside empty bricks, and those lanes (`0`: none left).
+    #[inline(always)]
+    unsafe fn owned_density8(&self, v: [__m512d; 3], mut m: __mmask8) -> (__m512d, __mmask8) {
+        for (a, &va) in v.iter().enumerate() {
+            m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(m, va, sp(self.vlo[a]));
+            m = if self.closed[a] {
+                _mm512_mask_cmp_pd_mask::<_CMP_LE_OQ>(m, va, sp(self.vhi[a]))
+            } else {
+                _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, va, sp(self.vhi[a]))
+            };
+        }
+        if m == 0 {
+            return (sp(0.0), 0);
+        }
+        let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
+        let (ix, sx, fx) = axis8(v[0], self.global[0], self.origin[0], self.dims[0]);
+        let (iy, sy, fy) = axis8(v[1], self.global[1], self.origin[1], self.dims[1]);
+        let (iz, sz, fz) = axis8(v[2], self.global[2], self.origin[2], self.dims[2]);
+        let set = _mm256_set1_epi32;
+        if !self.empty.is_empty() {
+            // The brick of the lower neighbour, from the grid's origin.
+            let off = |l: __m256i, held_origin: usize, grid_origin: usize| {
+                _mm256_srli_epi32::<{ BRICK.trailing_zeros() as i32 }>(_mm256_add_epi32(
+                    l,
+                    set((held_origin - grid_origin) as i32),
+                ))
+            };
+            let cx = off(ix, self.origin[0], self.brick_origin[0]);
+            let cy = off(iy, self.origin[1], self.brick_origin[1]);
+            let cz = off(iz, self.origin[2], self.brick_origin[2]);
+            let (bx, by) = (self.bricks[0] as i32, self.bricks[1] as i32);
+            let b = _mm256_add_epi32(
+                cx,
+                _mm256_mullo_epi32(
+                    set(bx),
+                    _mm256_add_epi32(cy, _mm256_mullo_epi32(set(by), cz)),
+                ),
+            );
+            let e = _mm256_mmask_i32gather_epi32::<4>(
+                _mm256_setzero_si256(),
+                m,
+                b,
+                self.empty.as_ptr(),
+            );
+            m = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
+            if m == 0 {
+                return (sp(0.0), 0);
+            }
+        }
+        // Trilinear: eight gathers around the lower neighbour.
+        let sy = _mm256_mullo_epi32(sy, set(dx));
+        let sz = _mm256_mullo_epi32(sz, set(dx * dy));
+        let b0 = _mm256_add_epi32(
+            ix,
+            _mm256_mullo_epi32(set(dx), _mm256_add_epi32(iy, _mm256_mullo_epi32(set(dy), iz))),
+        );
+        let g = |o: __m256i| {
+            _mm512_cvtps_pd(_mm256_mmask_i32gather_ps::<4>(
+                _mm256_setzero_ps(),
+                m,
+                _mm256_add_epi32(b0, o),
+                self.data.as_ptr(),
+            ))
+        };
+        let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
+        let z0 = _mm256_setzero_si256();
+        let sxy = _mm256_add_epi32(sx, sy);
+        let c00 = lerp(g(z0), g(sx), fx);
+        let c10 = lerp(g(sy), g(sxy), fx);
+        let c01 = lerp(g(sz), g(_mm256_add_epi32(sx, sz)), fx);
+        let c11 = lerp(g(_mm256_add_epi32(sy, sz)), g(_mm256_add_epi32(sxy, sz)), fx);
+        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), m)
+    }
+}
+
+/// The curve segment of eight densities (lanes of `m`).
+#[inline(always)]
+unsafe fn segment8(f: &Fine, d: __m512d, m: __mmask8) -> __m256i {
+    let top = f.bins as f64 - 1.0;
+    let bin = _mm512_cvttpd_epi32(_mm512_min_pd(
+        _mm512_max_pd(_mm512_mul_pd(d, sp(f.bins as f64)), sp(0.0)),
+        sp(top),
+    ));
+    let one = _mm256_set1_epi32(1);
+    let start = _mm256_mmask_i32gather_epi32::<4>(_mm256_setzero_si256(), m, bin, f.start.as_ptr());
+    let next = _mm512_mask_i32gather_pd::<8>(sp(0.0), m, bin, f.next.as_ptr());
+    let up = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(m, d, next);
+    let mut s = _mm256_mask_add_epi32(start, up, start, one);
+    if !f.exact {
+        loop {
+            let end = _mm512_mask_i32gather_pd::<8>(sp(f64::INFINITY), m, s, f.ends.as_ptr());
+            let up = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(m, d, end);
+            if up == 0 {
+                break;
+            }
+            s = _mm256_mask_add_epi32(s, up, s, one);
+        }
+    }
+    s
+}
+
+/// Channel `c` of the curves at densities `d` in segments `s`.
+#[inline(always)]
+unsafe fn channel8(f: &Fine, c: usize, s: __m256i, d: __m512d, m: __mmask8) -> __m512d {
+    _mm512_fmadd_pd(
+        _mm512_mask_i32gather_pd::<8>(sp(0.0), m, s, f.slope[c].as_ptr()),
+        d,
+        _mm512_mask_i32gather_pd::<8>(sp(0.0), m, s, f.c0[c].as_ptr()),
+    )
+}
+
+/// `(1 − A)^e` in eight lanes, as `2^(e·log2(1 − A))` with the scalar
+/// code's polynomials (0 where `1 − A ≤ 0`).
+#[inline(always)]
+unsafe fn transmit8(a: __m512d, e: __m512d) -> __m512d {
+    let x = _mm512_sub_pd(sp(1.0), a);
+    let positive = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(x, sp(0.0));
+    let x = _mm512_mask_blend_pd(positive, sp(1.0), x);
+    // log2: x = m·2^k, m in [√½, √2).
+    let m = _mm512_getmant_pd::<_MM_MANT_NORM_1_2, _MM_MANT_SIGN_SRC>(x);
+    let k = _mm512_getexp_pd(x);
+    let big = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(m, sp(std::f64::consts::SQRT_2));
+    let m = _mm512_mask_mul_pd(m, big, m, sp(0.5));
+    let k = _mm512_mask_add_pd(k, big, k, sp(1.0));
+    let z = _mm512_div_pd(_mm512_sub_pd(m, sp(1.0)), _mm512_add_pd(m, sp(1.0)));
+    let z2 = _mm512_mul_pd(z, z);
+    let mut s = sp(2.0 / 11.0);
+    for c in [2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0, 2.0] {
+        s = _mm512_fmadd_pd(s, z2, sp(c));
+    }
+    let log2 = _mm512_fmadd_pd(_mm512_mul_pd(z, s), sp(std::f64::consts::LOG2_E), k);
+    // exp2 of y = e·log2(x) ≤ 0.
+    let y = _mm512_mul_pd(e, log2);
+    let keep = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(positive, y, sp(-1022.0));
+    let y = _mm512_max_pd(y, sp(-1022.0));
+    let n = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(y);
+    let t = _mm512_mul_pd(_mm512_sub_pd(y, n), sp(std::f64::consts::LN_2));
+    let mut p = sp(1.0 / 362_880.0);
+    for c in [
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
+        p = _mm512_fmadd_pd(p, t, sp(c));
+    }
+    _mm512_maskz_mov_pd(keep, _mm512_scalef_pd(p, n))
+}
+
+/// The light row `x0..=x1` of `row`, eight texels a step: texel `i`'s
+/// sample at voxel index `base + i·step` updates `T ← T·(1 − α')`.
+/// Returns the samples evaluated.
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL, and `k.fits()`.
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+pub(crate) unsafe fn light_row(
+    k: &LightKernel<'_>,
+    f: &Fine,
+    row: &mut [f64],
+    x0: usize,
+    x1: usize,
+) -> u64 {
+    assert!(x1 < row.len() || x0 > x1);
+    let (base, step) = (k.base, k.step);
+    let e = sp(k.exponent);
+    let mut n = 0u64;
+    let mut i = x0;
+    while i <= x1 {
+        let lanes = first(x1 + 1 - i);
+        let iv = iota(i);
+        let v = [
+            _mm512_fmadd_pd(iv, sp(step.x), sp(base.x)),
+            _mm512_fmadd_pd(iv, sp(step.y), sp(base.y)),
+            _mm512_fmadd_pd(iv, sp(step.z), sp(base.z)),
+        ];
+        let tptr = row.as_mut_ptr().add(i);
+        let t = _mm512_maskz_loadu_pd(lanes, tptr);
+        let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
+        let (d, m) = k.owned_density8(v, m);
+        i += 8;
+        if m == 0 {
+            continue;
+        }
+        n += m.count_ones() as u64;
+        let s = segment8(f, d, m);
+        let alpha = channel8(f, 3, s, d, m);
+        let opaque = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+        if opaque != 0 {
+            // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+            let upd = _mm512_mul_pd(t, transmit8(alpha, e));
+            _mm512_mask_storeu_pd(tptr, opaque, upd);
+        }
+    }
+    n
+}
+
+/// Draws a slice plane into pixels `x0..=x1` of an eye-buffer row, eight
+/// pixels a step, as the scalar loop does. Returns samples evaluated.
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL, and `e.k.fits()`.
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+pub(crate) unsafe fn eye_row(
+    e: &EyeRow<'_>,
+    f: &Fine,
+    px: &mut Pixels<'_>,
+    x0: usize,
+    x1: usize,
+) -> u64 {
+    let k = &e.k;
+    assert!(px.fits(x0, x1));
+    let mut n = 0u64;
+    let r1 = e.res as f64 - 1.0;
+    let kk = e.res as f64 / (2.0 * e.half_width);
+    let mut i = x0;
+    while i <= x1 {
+        let lanes = first(x1 + 1 - i);
+        let aptr = px.alpha.as_mut_ptr().add(i);
+        let acc = _mm512_maskz_loadu_pd(lanes, aptr);
+        let mut m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, acc, sp(e.stop));
+        // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
+        // eye + t·D, t = (c − eye·h)/(D·h).
+        let x = iota(i + e.ray.column);
+        let dir = [
+            _mm512_fmadd_pd(x, sp(e.ray.dx.x), sp(e.ray.d0.x)),
+            _mm512_fmadd_pd(x, sp(e.ray.dx.y), sp(e.ray.d0.y)),
+            _mm512_fmadd_pd(x, sp(e.ray.dx.z), sp(e.ray.d0.z)),
+        ];
+        let dh = _mm512_fmadd_pd(
+            dir[2],
+            sp(e.h.z),
+            _mm512_fmadd_pd(dir[1], sp(e.h.y), _mm512_mul_pd(dir[0], sp(e.h.x))),
+        );
+        let t = _mm512_div_pd(sp(e.plane), dh);
+        m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, t, sp(0.0));
+        m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
+        i += 8;
+        if m == 0 {
+            continue;
+        }
+        let p = [
+            _mm512_fmadd_pd(t, dir[0], sp(e.eye.x)),
+            _mm512_fmadd_pd(t, dir[1], sp(e.eye.y)),
+            _mm512_fmadd_pd(t, dir[2], sp(e.eye.z)),
+        ];
+        let v = [
+            _mm512_fmadd_pd(p[0], sp(e.scale.x), sp(e.offset.x)),
+            _mm512_fmadd_pd(p[1], sp(e.scale.y), sp(e.offset.y)),
+            _mm512_fmadd_pd(p[2], sp(e.scale.z), sp(e.offset.z)),
+        ];
+        let (d, m) = k.owned_density8(v, m);
+        if m == 0 {
+            continue;
+        }
+        n += m.count_ones() as u64;
+        let s = segment8(f, d, m);
+        let a = channel8(f, 3, s, d, m);
+        let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, a, sp(0.0));
+        if m == 0 {
+            continue;
+        }
+        let at = i - 8;
+        // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+        let exps = _mm512_maskz_loadu_pd(m, px.exps.as_ptr().add(at));
+        let alpha = _mm512_sub_pd(sp(1.0), transmit8(a, exps));
+        // T_k by a bilinear lookup at p, indices clamped to [0, R − 1].
+        let coord = |ax: tvr_scene::DVec3| {
+            let dot = _mm512_fmadd_pd(
+                p[2],
+                sp(ax.z),
+                _mm512_fmadd_pd(p[1], sp(ax.y), _mm512_mul_pd(p[0], sp(ax.x))),
+            );
+            _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(dot, sp(e.half_width)), sp(kk)), sp(0.5))
+        };
+        let (s_, q) = (coord(e.e_x), coord(e.e_y));
+        let floor = |x: __m512d| {
+            _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(x)
+        };
+        let (s0, q0) = (floor(s_), floor(q));
+        let (fs, fq) = (_mm512_sub_pd(s_, s0), _mm512_sub_pd(q, q0));
+        let clampi =
+            |x: __m512d| _mm512_cvttpd_epi32(_mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0)));
+        let (i0, i1) = (clampi(s0), clampi(_mm512_add_pd(s0, sp(1.0))));
+        let (j0, j1) = (clampi(q0), clampi(_mm512_add_pd(q0, sp(1.0))));
+        let rr = _mm256_set1_epi32(e.res as i32);
+        let tex = |ii: __m256i, jj: __m256i| {
+            _mm512_mask_i32gather_pd::<8>(
+                sp(0.0),
+                m,
+                _mm256_add_epi32(ii, _mm256_mullo_epi32(rr, jj)),
+                e.light.as_ptr(),
+            )
+        };
+        let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+        let la = _mm512_fmadd_pd(fs, _mm512_sub_pd(t10, t00), t00);
+        let lb = _mm512_fmadd_pd(fs, _mm512_sub_pd(t11, t01), t01);
+        let tk = _mm512_fmadd_pd(fq, _mm512_sub_pd(lb, la), la);
+        // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
+        let wgt = _mm512_mul_pd(alpha, _mm512_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
+        let planes = [
+            px.red.as_mut_ptr().add(at),
+            px.green.as_mut_ptr().add(at),
+            px.blue.as_mut_ptr().add(at),
+        ];
+        let tr = if e.front_to_back {
+            _mm512_sub_pd(sp(1.0), acc)
+        } else {
+            _mm512_sub_pd(sp(1.0), alpha)
+        };
+        for (c, &ptr) in planes.iter().enumerate() {
+            let src = _mm512_mul_pd(wgt, channel8(f, c, s, d, m));
+            let dst = _mm512_maskz_loadu_pd(m, ptr);
+            let out = if e.front_to_back {
+                _mm512_fmadd_pd(tr, src, dst)
+            } else {
+                _mm512_fmadd_pd(tr, dst, src)
+            };
+            _mm512_mask_storeu_pd(ptr, m, out);
+        }
+        let out = if e.front_to_back {
+            _mm512_fmadd_pd(tr, alpha, acc)
+        } else {
+            _mm512_fmadd_pd(tr, acc, alpha)
+        };
+        _mm512_mask_storeu_pd(aptr, m, out);
+    }
+    n
+}
