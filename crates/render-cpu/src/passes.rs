@@ -319,7 +319,7 @@ impl<'a> Ctx<'a> {
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = &self.simd {
             let kernel = self.kernel(t, base, step_i, exponent);
-            if kernel.fits() && self.level == Simd::Avx512 {
+            if kernel.fits512() && self.level == Simd::Avx512 {
                 // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
                 // and the indices fit.
                 return unsafe { crate::simd512::light_row(&kernel, &t.fine, row, x0, x1) };
@@ -428,7 +428,7 @@ impl<'a> Ctx<'a> {
                     e_y: plan.light.e_y,
                     half_width: plan.light.a,
                 };
-                if self.level == Simd::Avx512 {
+                if self.level == Simd::Avx512 && e.k.fits512() {
                     // SAFETY: the CPU has AVX-512 F and VL (`level` says
                     // so), and the indices fit (checked just above).
                     return unsafe { crate::simd512::eye_row(&e, &t.fine, px, x0, x1) };
@@ -669,6 +669,25 @@ pub fn light_pass(
     shading: Shading,
     opts: Options,
 ) -> (LightBuffer, PassStats) {
+    on_worker(|| light_pass_on_worker(plan, field, tf, region, shading, opts))
+}
+
+/// Runs `f` on a thread of the rayon pool (at once if this is one). A
+/// pass forks and joins twice per slice; from a thread outside the pool
+/// each join would put this thread to sleep and wake it again, which
+/// measured 25–30 % of a frame.
+fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
+fn light_pass_on_worker(
+    plan: &Plan,
+    field: Field<'_>,
+    tf: &tvr_transfer::TransferFunction,
+    region: &Region,
+    shading: Shading,
+    opts: Options,
+) -> (LightBuffer, PassStats) {
     let ctx = Ctx::new(plan, field, tf, region, shading, opts);
     let mut light = LightBuffer::ones(plan.light.res);
     for k in region.slice_range(plan.slices) {
@@ -717,6 +736,18 @@ pub(crate) struct RayRow {
 /// Pass 2: the region rendered with `light` as its initial light buffer,
 /// into a framelet over the screen rectangle the region covers.
 pub fn render_pass(
+    plan: &Plan,
+    field: Field<'_>,
+    tf: &tvr_transfer::TransferFunction,
+    region: &Region,
+    shading: Shading,
+    light: LightBuffer,
+    opts: Options,
+) -> (Framelet, PassStats) {
+    on_worker(|| render_pass_on_worker(plan, field, tf, region, shading, light, opts))
+}
+
+fn render_pass_on_worker(
     plan: &Plan,
     field: Field<'_>,
     tf: &tvr_transfer::TransferFunction,

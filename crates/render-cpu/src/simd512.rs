@@ -19,6 +19,17 @@ unsafe fn sp(x: f64) -> __m512d {
     _mm512_set1_pd(x)
 }
 
+/// `1/x` by the 14-bit estimate and two Newton steps (to within an ulp or
+/// two, much cheaper than a division; NaN at `x = 0`).
+#[inline(always)]
+unsafe fn recip(x: __m512d) -> __m512d {
+    let mut r = _mm512_rcp14_pd(x);
+    for _ in 0..2 {
+        r = _mm512_mul_pd(r, _mm512_fnmadd_pd(x, r, sp(2.0)));
+    }
+    r
+}
+
 /// Lanes `0..n` of eight (`n ≥ 8`: all).
 #[inline(always)]
 fn first(n: usize) -> __mmask8 {
@@ -59,6 +70,12 @@ unsafe fn axis8(v: __m512d, n: usize, origin: usize, held: usize) -> (__m256i, _
 }
 
 impl LightKernel<'_> {
+    /// Whether these kernels can sample the held grid: 32-bit indices, and
+    /// two voxels along x for the pair gathers.
+    pub fn fits512(&self) -> bool {
+        self.fits() && self.dims[0] >= 2
+    }
+
     /// Densities at eight voxel indices `v` for the lanes of `m` the region
     /// owns outside empty bricks, and those lanes (`0`: none left).
     #[inline(always)]
@@ -104,33 +121,43 @@ impl LightKernel<'_> {
                 b,
                 self.empty.as_ptr(),
             );
+            // No branch on the flags: it would wait for the gather, and
+            // mispredict wherever empty and occupied bricks mix.
             m = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
-            if m == 0 {
-                return (sp(0.0), 0);
-            }
         }
-        // Trilinear: eight gathers around the lower neighbour.
+        // Trilinear from four gathers of voxel pairs (x, x + 1) as one
+        // 64-bit element. Where the upper x neighbour is clamped onto the
+        // lower one (step 0), the pair ending at it is read with fraction
+        // 1 (or, at x = 0, the pair starting there with fraction 0), so no
+        // pair reaches past the held row (`fits` needs two voxels in x).
+        let clamped = _mm256_mask_cmpeq_epi32_mask(m, sx, _mm256_setzero_si256());
+        let back = _mm256_mask_cmpgt_epi32_mask(clamped, ix, _mm256_setzero_si256());
+        let ix = _mm256_mask_sub_epi32(ix, back, ix, set(1));
+        let fx = _mm512_mask_mov_pd(fx, clamped, _mm512_maskz_mov_pd(back, sp(1.0)));
         let sy = _mm256_mullo_epi32(sy, set(dx));
         let sz = _mm256_mullo_epi32(sz, set(dx * dy));
         let b0 = _mm256_add_epi32(
             ix,
             _mm256_mullo_epi32(set(dx), _mm256_add_epi32(iy, _mm256_mullo_epi32(set(dy), iz))),
         );
-        let g = |o: __m256i| {
-            _mm512_cvtps_pd(_mm256_mmask_i32gather_ps::<4>(
-                _mm256_setzero_ps(),
+        let row = |o: __m256i| {
+            let q = _mm512_mask_i32gather_epi64::<4>(
+                _mm512_setzero_si512(),
                 m,
                 _mm256_add_epi32(b0, o),
-                self.data.as_ptr(),
-            ))
+                self.data.as_ptr() as *const i64,
+            );
+            let lo = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(q)));
+            let hi = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(
+                _mm512_srli_epi64::<32>(q),
+            )));
+            _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
         };
         let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
-        let z0 = _mm256_setzero_si256();
-        let sxy = _mm256_add_epi32(sx, sy);
-        let c00 = lerp(g(z0), g(sx), fx);
-        let c10 = lerp(g(sy), g(sxy), fx);
-        let c01 = lerp(g(sz), g(_mm256_add_epi32(sx, sz)), fx);
-        let c11 = lerp(g(_mm256_add_epi32(sy, sz)), g(_mm256_add_epi32(sxy, sz)), fx);
+        let c00 = row(_mm256_setzero_si256());
+        let c10 = row(sy);
+        let c01 = row(sz);
+        let c11 = row(_mm256_add_epi32(sy, sz));
         (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), m)
     }
 }
@@ -184,7 +211,7 @@ unsafe fn transmit8(a: __m512d, e: __m512d) -> __m512d {
     let big = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(m, sp(std::f64::consts::SQRT_2));
     let m = _mm512_mask_mul_pd(m, big, m, sp(0.5));
     let k = _mm512_mask_add_pd(k, big, k, sp(1.0));
-    let z = _mm512_div_pd(_mm512_sub_pd(m, sp(1.0)), _mm512_add_pd(m, sp(1.0)));
+    let z = _mm512_mul_pd(_mm512_sub_pd(m, sp(1.0)), recip(_mm512_add_pd(m, sp(1.0))));
     let z2 = _mm512_mul_pd(z, z);
     let mut s = sp(2.0 / 11.0);
     for c in [2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0, 2.0] {
@@ -214,12 +241,17 @@ unsafe fn transmit8(a: __m512d, e: __m512d) -> __m512d {
     _mm512_maskz_mov_pd(keep, _mm512_scalef_pd(p, n))
 }
 
+/// Pixels or texels a row loop takes in one go: first the densities of
+/// all of them (many independent gathers in flight, which hides the
+/// latency of the voxel loads), then the rest.
+const CHUNK: usize = 256;
+
 /// The light row `x0..=x1` of `row`, eight texels a step: texel `i`'s
 /// sample at voxel index `base + i·step` updates `T ← T·(1 − α')`.
 /// Returns the samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX-512 F and VL, and `k.fits()`.
+/// The CPU must have AVX-512 F and VL, and `k.fits512()`.
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 pub(crate) unsafe fn light_row(
     k: &LightKernel<'_>,
@@ -232,32 +264,45 @@ pub(crate) unsafe fn light_row(
     let (base, step) = (k.base, k.step);
     let e = sp(k.exponent);
     let mut n = 0u64;
-    let mut i = x0;
-    while i <= x1 {
-        let lanes = first(x1 + 1 - i);
-        let iv = iota(i);
-        let v = [
-            _mm512_fmadd_pd(iv, sp(step.x), sp(base.x)),
-            _mm512_fmadd_pd(iv, sp(step.y), sp(base.y)),
-            _mm512_fmadd_pd(iv, sp(step.z), sp(base.z)),
-        ];
-        let tptr = row.as_mut_ptr().add(i);
-        let t = _mm512_maskz_loadu_pd(lanes, tptr);
-        let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
-        let (d, m) = k.owned_density8(v, m);
-        i += 8;
-        if m == 0 {
-            continue;
+    let mut dens = [sp(0.0); CHUNK / 8];
+    let mut masks = [0 as __mmask8; CHUNK / 8];
+    let mut c0 = x0;
+    while c0 <= x1 {
+        let c1 = x1.min(c0 + CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(8);
+        for g in 0..groups {
+            let i = c0 + 8 * g;
+            let lanes = first(c1 + 1 - i);
+            let iv = iota(i);
+            let v = [
+                _mm512_fmadd_pd(iv, sp(step.x), sp(base.x)),
+                _mm512_fmadd_pd(iv, sp(step.y), sp(base.y)),
+                _mm512_fmadd_pd(iv, sp(step.z), sp(base.z)),
+            ];
+            let t = _mm512_maskz_loadu_pd(lanes, row.as_ptr().add(i));
+            let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
+            let (d, m) = k.owned_density8(v, m);
+            dens[g] = d;
+            masks[g] = m;
+            n += m.count_ones() as u64;
         }
-        n += m.count_ones() as u64;
-        let s = segment8(f, d, m);
-        let alpha = channel8(f, 3, s, d, m);
-        let opaque = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, alpha, sp(0.0));
-        if opaque != 0 {
-            // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
-            let upd = _mm512_mul_pd(t, transmit8(alpha, e));
-            _mm512_mask_storeu_pd(tptr, opaque, upd);
+        for g in 0..groups {
+            let (d, m) = (dens[g], masks[g]);
+            if m == 0 {
+                continue;
+            }
+            let s = segment8(f, d, m);
+            let alpha = channel8(f, 3, s, d, m);
+            let opaque = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+            if opaque != 0 {
+                // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                let tptr = row.as_mut_ptr().add(c0 + 8 * g);
+                let t = _mm512_maskz_loadu_pd(opaque, tptr);
+                let upd = _mm512_mul_pd(t, transmit8(alpha, e));
+                _mm512_mask_storeu_pd(tptr, opaque, upd);
+            }
         }
+        c0 = c1 + 1;
     }
     n
 }
@@ -266,7 +311,7 @@ pub(crate) unsafe fn light_row(
 /// pixels a step, as the scalar loop does. Returns samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX-512 F and VL, and `e.k.fits()`.
+/// The CPU must have AVX-512 F and VL, and `e.k.fits512()`.
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 pub(crate) unsafe fn eye_row(
     e: &EyeRow<'_>,
@@ -275,122 +320,140 @@ pub(crate) unsafe fn eye_row(
     x0: usize,
     x1: usize,
 ) -> u64 {
-    let k = &e.k;
     assert!(px.fits(x0, x1));
+    let k = &e.k;
     let mut n = 0u64;
     let r1 = e.res as f64 - 1.0;
     let kk = e.res as f64 / (2.0 * e.half_width);
-    let mut i = x0;
-    while i <= x1 {
-        let lanes = first(x1 + 1 - i);
-        let aptr = px.alpha.as_mut_ptr().add(i);
-        let acc = _mm512_maskz_loadu_pd(lanes, aptr);
-        let mut m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, acc, sp(e.stop));
-        // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
-        // eye + t·D, t = (c − eye·h)/(D·h).
-        let x = iota(i + e.ray.column);
-        let dir = [
-            _mm512_fmadd_pd(x, sp(e.ray.dx.x), sp(e.ray.d0.x)),
-            _mm512_fmadd_pd(x, sp(e.ray.dx.y), sp(e.ray.d0.y)),
-            _mm512_fmadd_pd(x, sp(e.ray.dx.z), sp(e.ray.d0.z)),
-        ];
-        let dh = _mm512_fmadd_pd(
-            dir[2],
-            sp(e.h.z),
-            _mm512_fmadd_pd(dir[1], sp(e.h.y), _mm512_mul_pd(dir[0], sp(e.h.x))),
-        );
-        let t = _mm512_div_pd(sp(e.plane), dh);
-        m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, t, sp(0.0));
-        m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
-        i += 8;
-        if m == 0 {
-            continue;
-        }
-        let p = [
-            _mm512_fmadd_pd(t, dir[0], sp(e.eye.x)),
-            _mm512_fmadd_pd(t, dir[1], sp(e.eye.y)),
-            _mm512_fmadd_pd(t, dir[2], sp(e.eye.z)),
-        ];
-        let v = [
-            _mm512_fmadd_pd(p[0], sp(e.scale.x), sp(e.offset.x)),
-            _mm512_fmadd_pd(p[1], sp(e.scale.y), sp(e.offset.y)),
-            _mm512_fmadd_pd(p[2], sp(e.scale.z), sp(e.offset.z)),
-        ];
-        let (d, m) = k.owned_density8(v, m);
-        if m == 0 {
-            continue;
-        }
-        n += m.count_ones() as u64;
-        let s = segment8(f, d, m);
-        let a = channel8(f, 3, s, d, m);
-        let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, a, sp(0.0));
-        if m == 0 {
-            continue;
-        }
-        let at = i - 8;
-        // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-        let exps = _mm512_maskz_loadu_pd(m, px.exps.as_ptr().add(at));
-        let alpha = _mm512_sub_pd(sp(1.0), transmit8(a, exps));
-        // T_k by a bilinear lookup at p, indices clamped to [0, R − 1].
-        let coord = |ax: tvr_scene::DVec3| {
-            let dot = _mm512_fmadd_pd(
-                p[2],
-                sp(ax.z),
-                _mm512_fmadd_pd(p[1], sp(ax.y), _mm512_mul_pd(p[0], sp(ax.x))),
+    let mut dens = [sp(0.0); CHUNK / 8];
+    let mut coords = [[sp(0.0); 2]; CHUNK / 8];
+    let mut masks = [0 as __mmask8; CHUNK / 8];
+    let mut c0 = x0;
+    while c0 <= x1 {
+        let c1 = x1.min(c0 + CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(8);
+        // Densities and light-buffer coordinates of every pixel first.
+        for g in 0..groups {
+            let i = c0 + 8 * g;
+            let lanes = first(c1 + 1 - i);
+            masks[g] = 0;
+            let acc = _mm512_maskz_loadu_pd(lanes, px.alpha.as_ptr().add(i));
+            let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, acc, sp(e.stop));
+            // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
+            // eye + t·D, t = (c − eye·h)/(D·h).
+            let x = iota(i + e.ray.column);
+            let dir = [
+                _mm512_fmadd_pd(x, sp(e.ray.dx.x), sp(e.ray.d0.x)),
+                _mm512_fmadd_pd(x, sp(e.ray.dx.y), sp(e.ray.d0.y)),
+                _mm512_fmadd_pd(x, sp(e.ray.dx.z), sp(e.ray.d0.z)),
+            ];
+            let dh = _mm512_fmadd_pd(
+                dir[2],
+                sp(e.h.z),
+                _mm512_fmadd_pd(dir[1], sp(e.h.y), _mm512_mul_pd(dir[0], sp(e.h.x))),
             );
-            _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(dot, sp(e.half_width)), sp(kk)), sp(0.5))
-        };
-        let (s_, q) = (coord(e.e_x), coord(e.e_y));
-        let floor = |x: __m512d| {
-            _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(x)
-        };
-        let (s0, q0) = (floor(s_), floor(q));
-        let (fs, fq) = (_mm512_sub_pd(s_, s0), _mm512_sub_pd(q, q0));
-        let clampi =
-            |x: __m512d| _mm512_cvttpd_epi32(_mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0)));
-        let (i0, i1) = (clampi(s0), clampi(_mm512_add_pd(s0, sp(1.0))));
-        let (j0, j1) = (clampi(q0), clampi(_mm512_add_pd(q0, sp(1.0))));
-        let rr = _mm256_set1_epi32(e.res as i32);
-        let tex = |ii: __m256i, jj: __m256i| {
-            _mm512_mask_i32gather_pd::<8>(
-                sp(0.0),
-                m,
-                _mm256_add_epi32(ii, _mm256_mullo_epi32(rr, jj)),
-                e.light.as_ptr(),
-            )
-        };
-        let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
-        let la = _mm512_fmadd_pd(fs, _mm512_sub_pd(t10, t00), t00);
-        let lb = _mm512_fmadd_pd(fs, _mm512_sub_pd(t11, t01), t01);
-        let tk = _mm512_fmadd_pd(fq, _mm512_sub_pd(lb, la), la);
-        // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
-        let wgt = _mm512_mul_pd(alpha, _mm512_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
-        let planes = [
-            px.red.as_mut_ptr().add(at),
-            px.green.as_mut_ptr().add(at),
-            px.blue.as_mut_ptr().add(at),
-        ];
-        let tr = if e.front_to_back {
-            _mm512_sub_pd(sp(1.0), acc)
-        } else {
-            _mm512_sub_pd(sp(1.0), alpha)
-        };
-        for (c, &ptr) in planes.iter().enumerate() {
-            let src = _mm512_mul_pd(wgt, channel8(f, c, s, d, m));
-            let dst = _mm512_maskz_loadu_pd(m, ptr);
-            let out = if e.front_to_back {
-                _mm512_fmadd_pd(tr, src, dst)
-            } else {
-                _mm512_fmadd_pd(tr, dst, src)
+            let t = _mm512_mul_pd(sp(e.plane), recip(dh));
+            let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, t, sp(0.0));
+            let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
+            if m == 0 {
+                continue;
+            }
+            let p = [
+                _mm512_fmadd_pd(t, dir[0], sp(e.eye.x)),
+                _mm512_fmadd_pd(t, dir[1], sp(e.eye.y)),
+                _mm512_fmadd_pd(t, dir[2], sp(e.eye.z)),
+            ];
+            let v = [
+                _mm512_fmadd_pd(p[0], sp(e.scale.x), sp(e.offset.x)),
+                _mm512_fmadd_pd(p[1], sp(e.scale.y), sp(e.offset.y)),
+                _mm512_fmadd_pd(p[2], sp(e.scale.z), sp(e.offset.z)),
+            ];
+            let (d, m) = k.owned_density8(v, m);
+            n += m.count_ones() as u64;
+            // The light buffer's continuous texel coordinates of p.
+            let coord = |ax: tvr_scene::DVec3| {
+                let dot = _mm512_fmadd_pd(
+                    p[2],
+                    sp(ax.z),
+                    _mm512_fmadd_pd(p[1], sp(ax.y), _mm512_mul_pd(p[0], sp(ax.x))),
+                );
+                _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(dot, sp(e.half_width)), sp(kk)), sp(0.5))
             };
-            _mm512_mask_storeu_pd(ptr, m, out);
+            dens[g] = d;
+            coords[g] = [coord(e.e_x), coord(e.e_y)];
+            masks[g] = m;
         }
-        let out = if e.front_to_back {
-            _mm512_fmadd_pd(tr, alpha, acc)
-        } else {
-            _mm512_fmadd_pd(tr, acc, alpha)
-        };
-        _mm512_mask_storeu_pd(aptr, m, out);
+        for g in 0..groups {
+            let (d, m) = (dens[g], masks[g]);
+            if m == 0 {
+                continue;
+            }
+            let s = segment8(f, d, m);
+            let a = channel8(f, 3, s, d, m);
+            let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, a, sp(0.0));
+            if m == 0 {
+                continue;
+            }
+            let at = c0 + 8 * g;
+            // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+            let exps = _mm512_maskz_loadu_pd(m, px.exps.as_ptr().add(at));
+            let alpha = _mm512_sub_pd(sp(1.0), transmit8(a, exps));
+            // T_k by a bilinear lookup, indices clamped to [0, R − 1].
+            let [s_, q] = coords[g];
+            let floor = |x: __m512d| {
+                _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(x)
+            };
+            let (s0, q0) = (floor(s_), floor(q));
+            let (fs, fq) = (_mm512_sub_pd(s_, s0), _mm512_sub_pd(q, q0));
+            let clampi =
+                |x: __m512d| _mm512_cvttpd_epi32(_mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0)));
+            let (i0, i1) = (clampi(s0), clampi(_mm512_add_pd(s0, sp(1.0))));
+            let (j0, j1) = (clampi(q0), clampi(_mm512_add_pd(q0, sp(1.0))));
+            let rr = _mm256_set1_epi32(e.res as i32);
+            let tex = |ii: __m256i, jj: __m256i| {
+                _mm512_mask_i32gather_pd::<8>(
+                    sp(0.0),
+                    m,
+                    _mm256_add_epi32(ii, _mm256_mullo_epi32(rr, jj)),
+                    e.light.as_ptr(),
+                )
+            };
+            let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+            let la = _mm512_fmadd_pd(fs, _mm512_sub_pd(t10, t00), t00);
+            let lb = _mm512_fmadd_pd(fs, _mm512_sub_pd(t11, t01), t01);
+            let tk = _mm512_fmadd_pd(fq, _mm512_sub_pd(lb, la), la);
+            // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
+            let wgt = _mm512_mul_pd(alpha, _mm512_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
+            let aptr = px.alpha.as_mut_ptr().add(at);
+            let acc = _mm512_maskz_loadu_pd(m, aptr);
+            let tr = if e.front_to_back {
+                _mm512_sub_pd(sp(1.0), acc)
+            } else {
+                _mm512_sub_pd(sp(1.0), alpha)
+            };
+            let planes = [
+                px.red.as_mut_ptr().add(at),
+                px.green.as_mut_ptr().add(at),
+                px.blue.as_mut_ptr().add(at),
+            ];
+            for (c, &ptr) in planes.iter().enumerate() {
+                let src = _mm512_mul_pd(wgt, channel8(f, c, s, d, m));
+                let dst = _mm512_maskz_loadu_pd(m, ptr);
+                let out = if e.front_to_back {
+                    _mm512_fmadd_pd(tr, src, dst)
+                } else {
+                    _mm512_fmadd_pd(tr, dst, src)
+                };
+                _mm512_mask_storeu_pd(ptr, m, out);
+            }
+            let out = if e.front_to_back {
+                _mm512_fmadd_pd(tr, alpha, acc)
+            } else {
+                _mm512_fmadd_pd(tr, acc, alpha)
+            };
+            _mm512_mask_storeu_pd(aptr, m, out);
+        }
+        c0 = c1 + 1;
     }
     n
 }
