@@ -129,7 +129,19 @@ impl Classifier {
                 .unzip()
         };
         let lines: [(Vec<f64>, Vec<f64>); 4] = std::array::from_fn(line);
+        let few = (ends.len() <= 32).then(|| {
+            let pad = |v: &[f64], fill: f64| -> [f64; 32] {
+                std::array::from_fn(|i| v.get(i).copied().unwrap_or(fill))
+            };
+            Box::new(Few {
+                wide: ends.len() > 16,
+                ends: pad(&ends, f64::INFINITY),
+                c0: std::array::from_fn(|c| pad(&lines[c].0, 0.0)),
+                slope: std::array::from_fn(|c| pad(&lines[c].1, 0.0)),
+            })
+        });
         Fine {
+            few,
             bins,
             start,
             next,
@@ -204,6 +216,22 @@ pub struct Fine {
     /// Per channel (R, G, B, A) and segment, the line `c0 + slope·d`.
     pub c0: [Vec<f64>; 4],
     pub slope: [Vec<f64>; 4],
+    /// With at most 32 segments, the same tables padded to 32 entries,
+    /// small enough for in-register lookups (permutes instead of gathers).
+    pub few: Option<Box<Few>>,
+}
+
+/// The tables of at most 32 segments, each padded to 32 entries (`ends`
+/// with `+∞`), for lookups by permutes of register pairs.
+#[derive(Debug, Clone)]
+pub struct Few {
+    /// More than 16 segments (lookups need both register pairs).
+    pub wide: bool,
+    /// Where each segment ends, as [`Fine::ends`].
+    pub ends: [f64; 32],
+    /// Per channel, the lines of [`Fine::c0`] and [`Fine::slope`].
+    pub c0: [[f64; 32]; 4],
+    pub slope: [[f64; 32]; 4],
 }
 
 impl Fine {

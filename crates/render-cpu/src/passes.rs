@@ -756,7 +756,9 @@ fn render_pass_on_worker(
     mut light: LightBuffer,
     opts: Options,
 ) -> (Framelet, PassStats) {
+    let t0 = std::time::Instant::now();
     let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
+    let t_ctx = t0.elapsed();
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
         ctx.eye_stop = 2.0;
@@ -787,12 +789,16 @@ fn render_pass_on_worker(
     };
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
+    let t_spans = t0.elapsed();
+    let mut t_eye = std::time::Duration::ZERO;
+    let mut t_light = std::time::Duration::ZERO;
     for k in region.slice_range(plan.slices) {
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if poly.is_empty() || rect.area() == 0 {
             continue;
         }
+        let te = std::time::Instant::now();
         let (w, h) = (plan.camera.width, plan.camera.height);
         let b = match project(plan, &poly) {
             Some(px) => bounds_of(px.into_iter(), w, h),
@@ -857,10 +863,14 @@ fn render_pass_on_worker(
         // The region's last light update would feed none of its slices (the
         // light-only pass serves later regions), and without k_d nothing
         // reads the light buffer.
+        t_eye += te.elapsed();
+        let tl = std::time::Instant::now();
         if k + 1 < region.slice_range(plan.slices).end && shading.diffuse > 0.0 {
             ctx.light_slice(&mut light, k, c, &poly);
         }
+        t_light += tl.elapsed();
     }
+    let t_loop = t0.elapsed();
     let pixels = (0..rect.area())
         .map(|n| {
             let (x, y) = (n % rect.w, n / rect.w);
@@ -868,6 +878,9 @@ fn render_pass_on_worker(
         })
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
+    if std::env::var_os("TVR_TIMES").is_some() {
+        eprintln!("ctx {:?} spans {:?} eye {:?} light {:?} loop {:?} total {:?}", t_ctx, t_spans - t_ctx, t_eye, t_light, t_loop - t_spans, t0.elapsed());
+    }
     (Framelet { rect, pixels }, PassStats { samples })
 }
 
@@ -888,7 +901,7 @@ static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
 /// Rows per parallel task: a few tasks per thread, so a slice costs one
 /// fork-join of a handful of tasks rather than one per row.
 fn rows_per_task(rows: usize) -> usize {
-    rows.div_ceil(4 * rayon::current_num_threads()).max(1)
+    rows.div_ceil(16 * rayon::current_num_threads()).max(1)
 }
 
 /// `(1 − A)^e`, the transmittance of one opacity-corrected sample, as

@@ -9,7 +9,7 @@
 
 use std::arch::x86_64::*;
 
-use crate::classify::Fine;
+use crate::classify::{Few, Fine};
 use crate::field::BRICK;
 use crate::passes::Pixels;
 use crate::simd::{EyeRow, LightKernel};
@@ -162,9 +162,48 @@ impl LightKernel<'_> {
     }
 }
 
+/// A curve segment per lane: 32-bit for gathers, or 64-bit for permutes
+/// (when the curves have at most 32 segments).
+#[derive(Clone, Copy)]
+enum Seg {
+    Gather(__m256i),
+    Permute(__m512i),
+}
+
+/// Entry `i` of a 32-entry table per lane (only the first 16 unless
+/// `wide`), by permutes across registers instead of memory gathers.
+#[inline(always)]
+unsafe fn lookup32(t: &[f64; 32], wide: bool, i: __m512i) -> __m512d {
+    let p = t.as_ptr();
+    let lo = _mm512_permutex2var_pd(_mm512_loadu_pd(p), i, _mm512_loadu_pd(p.add(8)));
+    if !wide {
+        return lo;
+    }
+    let hi = _mm512_permutex2var_pd(_mm512_loadu_pd(p.add(16)), i, _mm512_loadu_pd(p.add(24)));
+    _mm512_mask_blend_pd(_mm512_test_epi64_mask(i, _mm512_set1_epi64(16)), lo, hi)
+}
+
+/// The segment of eight densities in a few segments: the number of
+/// segment ends at or below `d`, by a binary search over `ends`.
+#[inline(always)]
+unsafe fn segment_few(few: &Few, d: __m512d) -> __m512i {
+    let mut s = _mm512_setzero_si512();
+    let steps: &[i64] = if few.wide { &[16, 8, 4, 2, 1] } else { &[8, 4, 2, 1] };
+    for &step in steps {
+        let probe = _mm512_add_epi64(s, _mm512_set1_epi64(step - 1));
+        let end = lookup32(&few.ends, few.wide, probe);
+        let up = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(d, end);
+        s = _mm512_mask_add_epi64(s, up, s, _mm512_set1_epi64(step));
+    }
+    s
+}
+
 /// The curve segment of eight densities (lanes of `m`).
 #[inline(always)]
-unsafe fn segment8(f: &Fine, d: __m512d, m: __mmask8) -> __m256i {
+unsafe fn segment8(f: &Fine, d: __m512d, m: __mmask8) -> Seg {
+    if let Some(few) = &f.few {
+        return Seg::Permute(segment_few(few, d));
+    }
     let top = f.bins as f64 - 1.0;
     let bin = _mm512_cvttpd_epi32(_mm512_min_pd(
         _mm512_max_pd(_mm512_mul_pd(d, sp(f.bins as f64)), sp(0.0)),
@@ -185,17 +224,30 @@ unsafe fn segment8(f: &Fine, d: __m512d, m: __mmask8) -> __m256i {
             s = _mm256_mask_add_epi32(s, up, s, one);
         }
     }
-    s
+    Seg::Gather(s)
 }
 
 /// Channel `c` of the curves at densities `d` in segments `s`.
 #[inline(always)]
-unsafe fn channel8(f: &Fine, c: usize, s: __m256i, d: __m512d, m: __mmask8) -> __m512d {
-    _mm512_fmadd_pd(
-        _mm512_mask_i32gather_pd::<8>(sp(0.0), m, s, f.slope[c].as_ptr()),
-        d,
-        _mm512_mask_i32gather_pd::<8>(sp(0.0), m, s, f.c0[c].as_ptr()),
-    )
+unsafe fn channel8(f: &Fine, c: usize, s: Seg, d: __m512d, m: __mmask8) -> __m512d {
+    match (s, &f.few) {
+        (Seg::Permute(i), Some(few)) => _mm512_fmadd_pd(
+            lookup32(&few.slope[c], few.wide, i),
+            d,
+            lookup32(&few.c0[c], few.wide, i),
+        ),
+        (seg, _) => {
+            let s = match seg {
+                Seg::Gather(s) => s,
+                Seg::Permute(i) => _mm512_cvtepi64_epi32(i),
+            };
+            _mm512_fmadd_pd(
+                _mm512_mask_i32gather_pd::<8>(sp(0.0), m, s, f.slope[c].as_ptr()),
+                d,
+                _mm512_mask_i32gather_pd::<8>(sp(0.0), m, s, f.c0[c].as_ptr()),
+            )
+        }
+    }
 }
 
 /// `(1 − A)^e` in eight lanes, as `2^(e·log2(1 − A))` with the scalar
