@@ -768,6 +768,7 @@ fn render_pass_on_worker(
     // `rect.w` each, one after another.
     let mut acc = vec![0.0f64; 4 * rect.area()];
     let exps: Vec<f64> = (0..rect.area())
+        .into_par_iter()
         .map(|n| {
             let (x, y) = (rect.x + n % rect.w.max(1), rect.y + n / rect.w.max(1));
             plan.eye_exponent(plan.camera.ray_dir(&plan.basis, x, y))
@@ -872,6 +873,7 @@ fn render_pass_on_worker(
     }
     let t_loop = t0.elapsed();
     let pixels = (0..rect.area())
+        .into_par_iter()
         .map(|n| {
             let (x, y) = (n % rect.w, n / rect.w);
             std::array::from_fn(|ch| acc[(4 * y + ch) * rect.w + x] as f32)

@@ -96,6 +96,9 @@ impl LightKernel<'_> {
         let (iy, sy, fy) = axis8(v[1], self.global[1], self.origin[1], self.dims[1]);
         let (iz, sz, fz) = axis8(v[2], self.global[2], self.origin[2], self.dims[2]);
         let set = _mm256_set1_epi32;
+        // The voxels are read for every owned lane, empty brick or not, so
+        // the reads need not wait for the flags (a chain of two gathers).
+        let mut full = m;
         if !self.empty.is_empty() {
             // The brick of the lower neighbour, from the grid's origin.
             let off = |l: __m256i, held_origin: usize, grid_origin: usize| {
@@ -123,7 +126,7 @@ impl LightKernel<'_> {
             );
             // No branch on the flags: it would wait for the gather, and
             // mispredict wherever empty and occupied bricks mix.
-            m = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
+            full = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
         }
         // Trilinear from four gathers of voxel pairs (x, x + 1) as one
         // 64-bit element. Where the upper x neighbour is clamped onto the
@@ -158,7 +161,7 @@ impl LightKernel<'_> {
         let c10 = row(sy);
         let c01 = row(sz);
         let c11 = row(_mm256_add_epi32(sy, sz));
-        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), m)
+        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
     }
 }
 

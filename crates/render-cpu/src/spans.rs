@@ -6,6 +6,7 @@
 
 use crate::field::{Field, BRICK};
 use tvr_scene::DVec3;
+use rayon::prelude::*;
 use tvr_slicing::{box_corners, Plan};
 
 /// Per row and slice, the columns `[x0, x1]` to visit (`x0 > x1`: none).
@@ -79,58 +80,71 @@ pub fn row_spans(
     w: usize,
     h: usize,
     boxes: &[(DVec3, DVec3)],
-    cells: impl Fn(&[DVec3; 8]) -> (usize, usize, usize, usize),
+    cells: impl Fn(&[DVec3; 8]) -> (usize, usize, usize, usize) + Sync,
 ) -> RowSpans {
     let ns = plan.slices;
-    // Per cell, the union of the boxes' slice ranges, as one interval.
-    let mut lo = vec![u32::MAX; w * h];
-    let mut hi = vec![0u32; w * h];
-    for &(a, b) in boxes {
-        let corners = box_corners(a, b);
-        let proj = corners.map(|p| p.dot(plan.h));
-        let c_lo = proj.iter().cloned().fold(f64::INFINITY, f64::min);
-        let c_hi = proj.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let Some((k0, k1)) = slice_range(plan, c_lo, c_hi) else {
-            continue;
-        };
-        let (x0, x1, y0, y1) = cells(&corners);
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let i = x + w * y;
-                lo[i] = lo[i].min(k0 as u32);
-                hi[i] = hi[i].max(k1 as u32);
-            }
-        }
-    }
-    // Per row and slice, the first and last column whose interval holds
-    // the slice: a sweep with "next unfilled slice" pointers, so each row
-    // costs O(w + slices).
+    // Each box's slices and cells, then per cell the union of the slice
+    // ranges of the boxes over it, as one interval; in bands of rows, one
+    // task each (a frame's serial part otherwise).
+    let marks: Vec<(u32, u32, [usize; 4])> = boxes
+        .par_iter()
+        .filter_map(|&(a, b)| {
+            let corners = box_corners(a, b);
+            let proj = corners.map(|p| p.dot(plan.h));
+            let c_lo = proj.iter().cloned().fold(f64::INFINITY, f64::min);
+            let c_hi = proj.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let (k0, k1) = slice_range(plan, c_lo, c_hi)?;
+            let (x0, x1, y0, y1) = cells(&corners);
+            (x0 <= x1 && y0 <= y1).then_some((k0 as u32, k1 as u32, [x0, x1, y0, y1]))
+        })
+        .collect();
+    let band = h.div_ceil(4 * rayon::current_num_threads()).max(1);
     let mut x0 = vec![1u32; h * ns];
     let mut x1 = vec![0u32; h * ns];
-    let mut next: Vec<u32> = Vec::with_capacity(ns + 1);
-    for y in 0..h {
-        for (dst, cols) in [(&mut x0, false), (&mut x1, true)] {
-            next.clear();
-            next.extend(0..=ns as u32);
-            let order: Box<dyn Iterator<Item = usize>> = if cols {
-                Box::new((0..w).rev())
-            } else {
-                Box::new(0..w)
-            };
-            for x in order {
-                let i = x + w * y;
-                if lo[i] > hi[i] {
-                    continue;
-                }
-                let mut k = find(&mut next, lo[i] as usize);
-                while k <= hi[i] as usize {
-                    dst[y * ns + k] = x as u32;
-                    next[k] = k as u32 + 1;
-                    k = find(&mut next, k + 1);
+    x0.par_chunks_mut(band * ns)
+        .zip(x1.par_chunks_mut(band * ns))
+        .enumerate()
+        .for_each(|(bi, (x0, x1))| {
+            let (ya, yb) = (bi * band, ((bi + 1) * band).min(h));
+            let mut lo = vec![u32::MAX; w * (yb - ya)];
+            let mut hi = vec![0u32; w * (yb - ya)];
+            for &(k0, k1, [cx0, cx1, cy0, cy1]) in &marks {
+                for y in cy0.max(ya)..=cy1.min(yb.saturating_sub(1)) {
+                    let row = w * (y - ya);
+                    for i in row + cx0..=row + cx1 {
+                        lo[i] = lo[i].min(k0);
+                        hi[i] = hi[i].max(k1);
+                    }
                 }
             }
-        }
-    }
+            // Per row and slice, the first and last column whose interval
+            // holds the slice: a sweep with "next unfilled slice"
+            // pointers, so each row costs O(w + slices).
+            let mut next: Vec<u32> = Vec::with_capacity(ns + 1);
+            for y in ya..yb {
+                for (dst, cols) in [(&mut *x0, false), (&mut *x1, true)] {
+                    next.clear();
+                    next.extend(0..=ns as u32);
+                    let order: Box<dyn Iterator<Item = usize>> = if cols {
+                        Box::new((0..w).rev())
+                    } else {
+                        Box::new(0..w)
+                    };
+                    for x in order {
+                        let i = x + w * (y - ya);
+                        if lo[i] > hi[i] {
+                            continue;
+                        }
+                        let mut k = find(&mut next, lo[i] as usize);
+                        while k <= hi[i] as usize {
+                            dst[(y - ya) * ns + k] = x as u32;
+                            next[k] = k as u32 + 1;
+                            k = find(&mut next, k + 1);
+                        }
+                    }
+                }
+            }
+        });
     RowSpans { slices: ns, x0, x1 }
 }
 
