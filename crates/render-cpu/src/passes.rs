@@ -604,14 +604,22 @@ impl<'a> Ctx<'a> {
     }
 
     /// `T_{k+1} = T_k·(1 − α'_light)` over the texels slice `k`'s polygon
-    /// covers, then the scattering blur.
-    fn light_slice(&self, light: &mut LightBuffer, k: usize, c: f64, poly: &[DVec3]) {
+    /// covers, then the scattering blur: in place, or (with `from`) from
+    /// `T_k` in `from` into `light`, which holds `T_{k−1}` and so first
+    /// takes `T_k` over the texels the previous update wrote (`touched`).
+    /// The second form reads `T_k` while the eye pass draws with it.
+    fn light_slice(
+        &self,
+        light: &mut LightBuffer,
+        from: Option<(&LightBuffer, &mut Touched)>,
+        k: usize,
+        c: f64,
+        poly: &[DVec3],
+    ) {
         let plan = self.plan;
         let frame = &plan.light;
         let r = frame.res;
-        let Some(b) = bounds_of(poly.iter().map(|&p| frame.coords(p)), r, r) else {
-            return;
-        };
+        let b = bounds_of(poly.iter().map(|&p| frame.coords(p)), r, r);
         let exponent = plan.light_exponent();
         // The light sample of texel (i, j) is q + l·(c − q·h)/(l·h), linear
         // in q and so in (i, j): its voxel index is base_j + i·step_i.
@@ -622,26 +630,70 @@ impl<'a> Ctx<'a> {
         let origin = (along(q0) + plan.l * (c / lh)) * self.scale + self.offset;
         let step_i = along(step * frame.e_x) * self.scale;
         let step_j = along(step * frame.e_y) * self.scale;
-        let rows = &mut light.t[b.y0 * r..(b.y1 + 1) * r];
-        let count: u64 = rows
-            .par_chunks_mut(r)
-            .with_min_len(rows_per_task(b.y1 + 1 - b.y0))
-            .enumerate()
-            .map(|(dj, row)| {
-                let j = b.y0 + dj;
-                let mut n = 0;
-                let (x0, x1) = match &self.light_spans {
-                    None => (b.x0, b.x1),
-                    Some(s) => match s.get(j, k) {
-                        None => return 0,
-                        Some((a, z)) => (a.max(b.x0), z.min(b.x1)),
-                    },
-                };
+        // Slice k's texels in row j, if any.
+        let span = |j: usize| -> Option<(usize, usize)> {
+            let b = b?;
+            if j < b.y0 || j > b.y1 {
+                return None;
+            }
+            let (x0, x1) = match &self.light_spans {
+                None => (b.x0, b.x1),
+                Some(s) => {
+                    let (a, z) = s.get(j, k)?;
+                    (a.max(b.x0), z.min(b.x1))
+                }
+            };
+            (x0 <= x1).then_some((x0, x1))
+        };
+        let update = |j: usize, row: &mut [f64]| match span(j) {
+            None => 0,
+            Some((x0, x1)) => {
                 let base = origin + j as f64 * step_j;
-                n += self.light_row(row, x0, x1, base, step_i, exponent);
-                n
-            })
-            .sum();
+                self.light_row(row, x0, x1, base, step_i, exponent)
+            }
+        };
+        let count: u64 = match from {
+            None => {
+                let Some(b) = b else {
+                    return;
+                };
+                light.t[b.y0 * r..(b.y1 + 1) * r]
+                    .par_chunks_mut(r)
+                    .with_min_len(rows_per_task(b.y1 + 1 - b.y0))
+                    .enumerate()
+                    .map(|(dj, row)| update(b.y0 + dj, row))
+                    .sum()
+            }
+            Some((src, touched)) => {
+                let (mut y0, mut y1) = touched.rows;
+                if let Some(b) = b {
+                    (y0, y1) = (y0.min(b.y0), y1.max(b.y1));
+                }
+                if y0 > y1 {
+                    return;
+                }
+                let count = light.t[y0 * r..(y1 + 1) * r]
+                    .par_chunks_mut(r)
+                    .zip(touched.cols[y0..=y1].par_iter_mut())
+                    .with_min_len(rows_per_task(y1 + 1 - y0))
+                    .enumerate()
+                    .map(|(dj, (row, cols))| {
+                        let j = y0 + dj;
+                        let now = span(j);
+                        let (a, z) = match (*cols, now) {
+                            (Some(p), Some(q)) => (p.0.min(q.0), p.1.max(q.1)),
+                            (Some(p), None) | (None, Some(p)) => p,
+                            (None, None) => return 0,
+                        };
+                        row[a..=z].copy_from_slice(&src.t[j * r + a..=j * r + z]);
+                        *cols = now;
+                        update(j, row)
+                    })
+                    .sum();
+                touched.rows = b.map_or((1, 0), |b| (b.y0, b.y1));
+                count
+            }
+        };
         self.samples.fetch_add(count, Ordering::Relaxed);
         if self.shading.scattering > 0.0 {
             light.blur(scatter_sigma(
@@ -656,6 +708,23 @@ impl<'a> Ctx<'a> {
     fn polygon(&self, c: f64) -> Vec<DVec3> {
         let (lo, hi) = self.region.world_box(self.plan.size);
         box_slice_polygon(lo, hi, self.plan.h, c)
+    }
+}
+
+/// Per light-buffer row, the texels the last double-buffered light update
+/// wrote (`None`: none), and the rows it covered (`y0 > y1`: none).
+struct Touched {
+    cols: Vec<Option<(usize, usize)>>,
+    rows: (usize, usize),
+}
+
+impl Touched {
+    /// Every texel: after a blur every texel may have changed.
+    fn all(res: usize) -> Touched {
+        Touched {
+            cols: vec![Some((0, res - 1)); res],
+            rows: (0, res - 1),
+        }
     }
 }
 
@@ -694,7 +763,7 @@ fn light_pass_on_worker(
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if !poly.is_empty() {
-            ctx.light_slice(&mut light, k, c, &poly);
+            ctx.light_slice(&mut light, None, k, c, &poly);
         }
     }
     let samples = ctx.samples.load(Ordering::Relaxed);
@@ -791,15 +860,24 @@ fn render_pass_on_worker(
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
     let t_spans = t0.elapsed();
-    let mut t_eye = std::time::Duration::ZERO;
-    let mut t_light = std::time::Duration::ZERO;
-    for k in region.slice_range(plan.slices) {
+    // The light update of slice k runs beside its eye pass, from `light`
+    // (T_k, which the eye pass reads) into `next`: one fork-join a slice.
+    let mut next = light.clone();
+    let mut touched = Touched {
+        cols: vec![None; light.res],
+        rows: (1, 0),
+    };
+    let slices = region.slice_range(plan.slices);
+    for k in slices.clone() {
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if poly.is_empty() || rect.area() == 0 {
             continue;
         }
-        let te = std::time::Instant::now();
+        // The region's last light update would feed none of its slices (the
+        // light-only pass serves later regions), and without k_d nothing
+        // reads the light buffer.
+        let lit = k + 1 < slices.end && shading.diffuse > 0.0;
         let (w, h) = (plan.camera.width, plan.camera.height);
         let b = match project(plan, &poly) {
             Some(px) => bounds_of(px.into_iter(), w, h),
@@ -810,66 +888,73 @@ fn render_pass_on_worker(
                 y1: h - 1,
             }),
         };
-        if let Some(b) = b {
+        let mut eye = || {
+            let Some(b) = b else {
+                return;
+            };
             // Clip to the framelet.
             let x0 = b.x0.max(rect.x);
             let x1 = b.x1.min(rect.x + rect.w - 1);
             let y0 = b.y0.max(rect.y);
             let y1 = b.y1.min(rect.y + rect.h - 1);
-            if x0 <= x1 && y0 <= y1 {
-                let lt = &light;
-                let sp = &spans;
-                let rows = &mut acc[4 * (y0 - rect.y) * rect.w..4 * (y1 - rect.y + 1) * rect.w];
-                let count: u64 = rows
-                    .par_chunks_mut(4 * rect.w)
-                    .with_min_len(rows_per_task(y1 + 1 - y0))
-                    .enumerate()
-                    .map(|(dy, row)| {
-                        let y = y0 + dy;
-                        let (sx0, sx1) = match sp {
-                            None => (x0, x1),
-                            Some(s) => match s.get(y, k) {
-                                None => return 0,
-                                Some((a, z)) => (a.max(x0), z.min(x1)),
-                            },
-                        };
-                        if sx0 > sx1 {
-                            return 0;
-                        }
-                        let (red, rest) = row.split_at_mut(rect.w);
-                        let (green, rest) = rest.split_at_mut(rect.w);
-                        let (blue, alpha) = rest.split_at_mut(rect.w);
-                        let base = (y - rect.y) * rect.w;
-                        let mut px = Pixels {
-                            red,
-                            green,
-                            blue,
-                            alpha,
-                            exps: &exps[base..base + rect.w],
-                        };
-                        ctx.eye_row(
-                            &mut px,
-                            ray_row(y),
-                            sx0 - rect.x,
-                            sx1 - rect.x,
-                            c,
-                            eye_h,
-                            lt,
-                        )
-                    })
-                    .sum();
-                ctx.samples.fetch_add(count, Ordering::Relaxed);
+            if x0 > x1 || y0 > y1 {
+                return;
             }
+            let lt = &light;
+            let sp = &spans;
+            let rows = &mut acc[4 * (y0 - rect.y) * rect.w..4 * (y1 - rect.y + 1) * rect.w];
+            let count: u64 = rows
+                .par_chunks_mut(4 * rect.w)
+                .with_min_len(rows_per_task(y1 + 1 - y0))
+                .enumerate()
+                .map(|(dy, row)| {
+                    let y = y0 + dy;
+                    let (sx0, sx1) = match sp {
+                        None => (x0, x1),
+                        Some(s) => match s.get(y, k) {
+                            None => return 0,
+                            Some((a, z)) => (a.max(x0), z.min(x1)),
+                        },
+                    };
+                    if sx0 > sx1 {
+                        return 0;
+                    }
+                    let (red, rest) = row.split_at_mut(rect.w);
+                    let (green, rest) = rest.split_at_mut(rect.w);
+                    let (blue, alpha) = rest.split_at_mut(rect.w);
+                    let base = (y - rect.y) * rect.w;
+                    let mut px = Pixels {
+                        red,
+                        green,
+                        blue,
+                        alpha,
+                        exps: &exps[base..base + rect.w],
+                    };
+                    ctx.eye_row(
+                        &mut px,
+                        ray_row(y),
+                        sx0 - rect.x,
+                        sx1 - rect.x,
+                        c,
+                        eye_h,
+                        lt,
+                    )
+                })
+                .sum();
+            ctx.samples.fetch_add(count, Ordering::Relaxed);
+        };
+        if lit {
+            rayon::join(eye, || {
+                ctx.light_slice(&mut next, Some((&light, &mut touched)), k, c, &poly)
+            });
+            std::mem::swap(&mut light, &mut next);
+            if shading.scattering > 0.0 {
+                // The blur changed every texel of the buffer just swapped in.
+                touched = Touched::all(light.res);
+            }
+        } else {
+            eye();
         }
-        // The region's last light update would feed none of its slices (the
-        // light-only pass serves later regions), and without k_d nothing
-        // reads the light buffer.
-        t_eye += te.elapsed();
-        let tl = std::time::Instant::now();
-        if k + 1 < region.slice_range(plan.slices).end && shading.diffuse > 0.0 {
-            ctx.light_slice(&mut light, k, c, &poly);
-        }
-        t_light += tl.elapsed();
     }
     let t_loop = t0.elapsed();
     let pixels = (0..rect.area())
@@ -881,7 +966,7 @@ fn render_pass_on_worker(
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
     if std::env::var_os("TVR_TIMES").is_some() {
-        eprintln!("ctx {:?} spans {:?} eye {:?} light {:?} loop {:?} total {:?}", t_ctx, t_spans - t_ctx, t_eye, t_light, t_loop - t_spans, t0.elapsed());
+        eprintln!("ctx {:?} spans {:?} loop {:?} total {:?}", t_ctx, t_spans - t_ctx, t_loop - t_spans, t0.elapsed());
     }
     (Framelet { rect, pixels }, PassStats { samples })
 }
