@@ -24,6 +24,7 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
         origin: [0; 3],
         global: [n; 3],
         minmax: None,
+        bricks: None,
     };
     let threads = rayon::current_num_threads();
     let t = Instant::now();
@@ -42,6 +43,7 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
         // The passes' AVX2 gather sampler, as they run it.
         let k = crate::simd::LightKernel {
             data: field.data,
+            bricked: &[],
             dims: field.dims,
             origin: field.origin,
             global: field.global,

@@ -2,6 +2,7 @@
 //! ghost voxels) at texture coordinates of the whole volume, and the
 //! min/max grid over bricks of voxels that empty-space skipping tests.
 
+use rayon::prelude::*;
 use tvr_volume::Densities;
 
 /// Edge of a skipping brick, in voxels.
@@ -20,6 +21,9 @@ pub struct Field<'a> {
     pub global: [usize; 3],
     /// Min/max per brick, for empty-space skipping (`None`: no skipping).
     pub minmax: Option<&'a MinMax>,
+    /// The same densities in bricks, for the AVX-512 sampler (`None`: it
+    /// reads the rows above).
+    pub bricks: Option<&'a Bricks>,
 }
 
 impl<'a> Field<'a> {
@@ -31,6 +35,15 @@ impl<'a> Field<'a> {
             origin: [0; 3],
             global: d.dims,
             minmax: None,
+            bricks: None,
+        }
+    }
+
+    /// The same field with its bricked copy for the AVX-512 sampler.
+    pub fn with_bricks(self, b: &'a Bricks) -> Field<'a> {
+        Field {
+            bricks: Some(b),
+            ..self
         }
     }
 
@@ -91,6 +104,52 @@ impl<'a> Field<'a> {
             b[a] = (i - m.origin[a]) / BRICK;
         }
         Some(b[0] + m.bricks[0] * (b[1] + m.bricks[1] * b[2]))
+    }
+}
+
+/// Voxels along each axis of a stored brick: [`BRICK`] plus one of apron.
+pub const APRON: usize = BRICK + 1;
+
+/// The held densities again, brick by brick (the bricks of [`MinMax`]),
+/// each stored as `APRON³` voxels, x fastest: its own `BRICK³` and, on the
+/// upper side of each axis, the first voxels of the next bricks (clamped at
+/// the held grid's end). A sample's eight neighbours then lie in one brick
+/// at fixed offsets, and the samples of a slice touch a few cache lines per
+/// brick instead of a few per sample, whatever the slice's orientation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bricks {
+    /// Bricks along each axis.
+    pub bricks: [usize; 3],
+    /// `APRON³` densities per brick, bricks x fastest.
+    pub data: Vec<f32>,
+}
+
+impl Bricks {
+    /// The bricked copy of a field's held voxels.
+    pub fn new(field: &Field<'_>) -> Bricks {
+        let n = field.dims;
+        let bricks = n.map(|v| v.div_ceil(BRICK));
+        let per = APRON * APRON * APRON;
+        let mut data = vec![0f32; bricks.iter().product::<usize>() * per];
+        data.par_chunks_mut(per * bricks[0] * bricks[1])
+            .enumerate()
+            .for_each(|(bz, slab)| {
+                for (b, brick) in slab.chunks_mut(per).enumerate() {
+                    let (bx, by) = (b % bricks[0], b / bricks[0]);
+                    for lz in 0..APRON {
+                        let z = (bz * BRICK + lz).min(n[2] - 1);
+                        for ly in 0..APRON {
+                            let y = (by * BRICK + ly).min(n[1] - 1);
+                            let row = n[0] * (y + n[1] * z);
+                            for lx in 0..APRON {
+                                let x = (bx * BRICK + lx).min(n[0] - 1);
+                                brick[lx + APRON * (ly + APRON * lz)] = field.data[row + x];
+                            }
+                        }
+                    }
+                }
+            });
+        Bricks { bricks, data }
     }
 }
 

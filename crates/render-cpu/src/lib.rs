@@ -25,7 +25,7 @@ mod spans;
 
 pub use ceiling::trilinear_rate;
 pub use classify::Classifier;
-pub use field::{Field, MinMax, BRICK};
+pub use field::{Bricks, Field, MinMax, APRON, BRICK};
 pub use light::{scatter_sigma, LightBuffer};
 pub use passes::{
     light_pass, render_pass, screen_rect, Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON,

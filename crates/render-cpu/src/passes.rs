@@ -545,6 +545,7 @@ impl<'a> Ctx<'a> {
     ) -> crate::simd::LightKernel<'t> {
         crate::simd::LightKernel {
             data: self.field.data,
+            bricked: self.field.bricks.map_or(&[], |b| &b.data),
             dims: self.field.dims,
             origin: self.field.origin,
             global: self.field.global,
@@ -966,7 +967,13 @@ fn render_pass_on_worker(
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
     if std::env::var_os("TVR_TIMES").is_some() {
-        eprintln!("ctx {:?} spans {:?} loop {:?} total {:?}", t_ctx, t_spans - t_ctx, t_loop - t_spans, t0.elapsed());
+        eprintln!(
+            "ctx {:?} spans {:?} loop {:?} total {:?}",
+            t_ctx,
+            t_spans - t_ctx,
+            t_loop - t_spans,
+            t0.elapsed()
+        );
     }
     (Framelet { rect, pixels }, PassStats { samples })
 }

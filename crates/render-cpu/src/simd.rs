@@ -15,6 +15,8 @@ use crate::passes::{Pixels, RayRow};
 pub(crate) struct LightKernel<'a> {
     /// Held densities.
     pub data: &'a [f32],
+    /// The same in bricks ([`crate::Bricks`]; empty: none).
+    pub bricked: &'a [f32],
     /// Held voxels, and their global index origin.
     pub dims: [usize; 3],
     pub origin: [usize; 3],

@@ -10,7 +10,7 @@
 use std::arch::x86_64::*;
 
 use crate::classify::{Few, Fine};
-use crate::field::BRICK;
+use crate::field::{APRON, BRICK};
 use crate::passes::Pixels;
 use crate::simd::{EyeRow, LightKernel};
 
@@ -71,9 +71,9 @@ unsafe fn axis8(v: __m512d, n: usize, origin: usize, held: usize) -> (__m256i, _
 
 impl LightKernel<'_> {
     /// Whether these kernels can sample the held grid: 32-bit indices, and
-    /// two voxels along x for the pair gathers.
+    /// two voxels along x for the pair gathers of the rows.
     pub fn fits512(&self) -> bool {
-        self.fits() && self.dims[0] >= 2
+        self.fits() && self.dims[0] >= 2 && self.bricked.len() < (1 << 31)
     }
 
     /// Densities at eight voxel indices `v` for the lanes of `m` the region
@@ -90,6 +90,9 @@ impl LightKernel<'_> {
         }
         if m == 0 {
             return (sp(0.0), 0);
+        }
+        if !self.bricked.is_empty() {
+            return self.bricked_density8(v, m);
         }
         let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
         let (ix, sx, fx) = axis8(v[0], self.global[0], self.origin[0], self.dims[0]);
@@ -141,7 +144,10 @@ impl LightKernel<'_> {
         let sz = _mm256_mullo_epi32(sz, set(dx * dy));
         let b0 = _mm256_add_epi32(
             ix,
-            _mm256_mullo_epi32(set(dx), _mm256_add_epi32(iy, _mm256_mullo_epi32(set(dy), iz))),
+            _mm256_mullo_epi32(
+                set(dx),
+                _mm256_add_epi32(iy, _mm256_mullo_epi32(set(dy), iz)),
+            ),
         );
         let row = |o: __m256i| {
             let q = _mm512_mask_i32gather_epi64::<4>(
@@ -191,7 +197,11 @@ unsafe fn lookup32(t: &[f64; 32], wide: bool, i: __m512i) -> __m512d {
 #[inline(always)]
 unsafe fn segment_few(few: &Few, d: __m512d) -> __m512i {
     let mut s = _mm512_setzero_si512();
-    let steps: &[i64] = if few.wide { &[16, 8, 4, 2, 1] } else { &[8, 4, 2, 1] };
+    let steps: &[i64] = if few.wide {
+        &[16, 8, 4, 2, 1]
+    } else {
+        &[8, 4, 2, 1]
+    };
     for &step in steps {
         let probe = _mm512_add_epi64(s, _mm512_set1_epi64(step - 1));
         let end = lookup32(&few.ends, few.wide, probe);
@@ -199,6 +209,89 @@ unsafe fn segment_few(few: &Few, d: __m512d) -> __m512i {
         s = _mm512_mask_add_epi64(s, up, s, _mm512_set1_epi64(step));
     }
     s
+}
+
+/// Voxel index `v` along an axis of `n` voxels to the held index of the
+/// lower neighbour (held voxels `origin..origin + held`) and the fraction.
+/// The upper neighbour is the next stored voxel (the apron holds it,
+/// clamped at the end). Below the first voxel centre both neighbours are
+/// voxel 0, so the fraction is 0 there.
+#[inline(always)]
+unsafe fn brick_axis(v: __m512d, n: usize, origin: usize, held: usize) -> (__m256i, __m512d) {
+    let shifted = _mm512_min_pd(
+        _mm512_max_pd(_mm512_add_pd(v, sp(1.0)), sp(0.0)),
+        sp(n as f64),
+    );
+    let fl = _mm512_sub_pd(
+        _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(shifted),
+        sp(1.0),
+    );
+    let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(fl, sp(0.0));
+    let frac = _mm512_maskz_mov_pd(!below, _mm512_sub_pd(v, fl));
+    let local = _mm512_min_pd(
+        _mm512_max_pd(
+            _mm512_sub_pd(_mm512_max_pd(fl, sp(0.0)), sp(origin as f64)),
+            sp(0.0),
+        ),
+        sp(held as f64 - 1.0),
+    );
+    (_mm512_cvttpd_epi32(local), frac)
+}
+
+impl LightKernel<'_> {
+    /// [`Self::owned_density8`] from the bricked copy, for owned lanes `m`.
+    #[inline(always)]
+    unsafe fn bricked_density8(&self, v: [__m512d; 3], m: __mmask8) -> (__m512d, __mmask8) {
+        let axis = |a: usize| brick_axis(v[a], self.global[a], self.origin[a], self.dims[a]);
+        let ((ix, fx), (iy, fy), (iz, fz)) = (axis(0), axis(1), axis(2));
+        let set = _mm256_set1_epi32;
+        let low = set(BRICK as i32 - 1);
+        let brick_of = |l: __m256i| _mm256_srli_epi32::<{ BRICK.trailing_zeros() as i32 }>(l);
+        let (nbx, nby) = (self.bricks[0] as i32, self.bricks[1] as i32);
+        let brick = _mm256_add_epi32(
+            brick_of(ix),
+            _mm256_mullo_epi32(
+                set(nbx),
+                _mm256_add_epi32(brick_of(iy), _mm256_mullo_epi32(set(nby), brick_of(iz))),
+            ),
+        );
+        let mut full = m;
+        if !self.empty.is_empty() {
+            let e = _mm256_mmask_i32gather_epi32::<4>(
+                _mm256_setzero_si256(),
+                m,
+                brick,
+                self.empty.as_ptr(),
+            );
+            full = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
+        }
+        const A: i32 = APRON as i32;
+        let local = _mm256_add_epi32(
+            _mm256_and_si256(ix, low),
+            _mm256_add_epi32(
+                _mm256_mullo_epi32(_mm256_and_si256(iy, low), set(A)),
+                _mm256_mullo_epi32(_mm256_and_si256(iz, low), set(A * A)),
+            ),
+        );
+        let base = _mm256_add_epi32(_mm256_mullo_epi32(brick, set(A * A * A)), local);
+        // Four gathers of voxel pairs (x, x + 1) as one 64-bit element.
+        let row = |o: i32| {
+            let q = _mm512_mask_i32gather_epi64::<4>(
+                _mm512_setzero_si512(),
+                m,
+                _mm256_add_epi32(base, set(o)),
+                self.bricked.as_ptr() as *const i64,
+            );
+            let lo = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(q)));
+            let hi = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(
+                _mm512_srli_epi64::<32>(q),
+            )));
+            _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
+        };
+        let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
+        let (c00, c10, c01, c11) = (row(0), row(A), row(A * A), row(A * A + A));
+        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
+    }
 }
 
 /// The curve segment of eight densities (lanes of `m`).
@@ -432,7 +525,10 @@ pub(crate) unsafe fn eye_row(
                     sp(ax.z),
                     _mm512_fmadd_pd(p[1], sp(ax.y), _mm512_mul_pd(p[0], sp(ax.x))),
                 );
-                _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(dot, sp(e.half_width)), sp(kk)), sp(0.5))
+                _mm512_sub_pd(
+                    _mm512_mul_pd(_mm512_add_pd(dot, sp(e.half_width)), sp(kk)),
+                    sp(0.5),
+                )
             };
             dens[g] = d;
             coords[g] = [coord(e.e_x), coord(e.e_y)];

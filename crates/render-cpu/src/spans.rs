@@ -5,8 +5,8 @@
 //! non-empty brick, so skipping it is exact.
 
 use crate::field::{Field, BRICK};
-use tvr_scene::DVec3;
 use rayon::prelude::*;
+use tvr_scene::DVec3;
 use tvr_slicing::{box_corners, Plan};
 
 /// Per row and slice, the columns `[x0, x1]` to visit (`x0 > x1`: none).

@@ -3,7 +3,8 @@
 
 use tvr_composite::Image;
 use tvr_render_cpu::{
-    light_pass, reference, render_pass, Field, LightBuffer, MinMax, Options, Simd, Region, Shading,
+    light_pass, reference, render_pass, Bricks, Field, LightBuffer, MinMax, Options, Region,
+    Shading, Simd,
 };
 use tvr_scene::{Camera, DVec3, Light, LightDir};
 use tvr_slicing::Plan;
@@ -38,10 +39,12 @@ fn render_with(
     shading: Shading,
     opts: Options,
 ) -> Image {
+    // As the binary runs it: with the skipping grid and the bricked copy.
     let minmax = MinMax::new(&Field::whole(vol));
+    let bricks = Bricks::new(&Field::whole(vol));
     let (f, _) = render_pass(
         plan,
-        Field::whole(vol).with_minmax(&minmax),
+        Field::whole(vol).with_minmax(&minmax).with_bricks(&bricks),
         tf,
         &Region::whole(),
         shading,
@@ -581,10 +584,20 @@ fn simd_light_pass_equals_the_scalar_one() {
             rng.int(8, 70),
         );
         let minmax = MinMax::new(&Field::whole(&vol));
+        let bricks = Bricks::new(&Field::whole(&vol));
+        // Bricked copy or rows (the AVX-512 sampler reads either).
+        let field = |bricked: bool| {
+            let f = Field::whole(&vol).with_minmax(&minmax);
+            if bricked {
+                f.with_bricks(&bricks)
+            } else {
+                f
+            }
+        };
         let run = |simd: Simd| {
             light_pass(
                 &plan,
-                Field::whole(&vol).with_minmax(&minmax),
+                field(case % 3 != 0),
                 &tf,
                 &Region::whole(),
                 Shading::default(),
@@ -603,7 +616,10 @@ fn simd_light_pass_equals_the_scalar_one() {
                     .zip(&b.t)
                     .map(|(x, y)| (x - y).abs())
                     .fold(0.0, f64::max);
-            assert!(max < 1e-12, "case {case}, {level:?}: max difference {max:e}");
+            assert!(
+                max < 1e-12,
+                "case {case}, {level:?}: max difference {max:e}"
+            );
             assert!(
                 a.t.iter().any(|&t| t < 0.9),
                 "case {case}: the light must be attenuated"

@@ -6,7 +6,7 @@
 use tvr_composite::{Comm, Compositor, Image, LocalComm};
 use tvr_error::Result;
 use tvr_mpi::{render_frame, FrameStats, Layout, Part};
-use tvr_render_cpu::{Field, MinMax, Options, Shading};
+use tvr_render_cpu::{Bricks, Field, MinMax, Options, Shading};
 use tvr_scene::{density_histogram, Scene};
 use tvr_slicing::Plan;
 use tvr_transfer::TransferFunction;
@@ -70,6 +70,8 @@ pub struct RankData {
     pub slices: usize,
     /// Min/max over bricks of the held densities, for skipping.
     pub minmax: MinMax,
+    /// The held densities brick by brick, for the AVX-512 sampler.
+    pub bricks: Bricks,
 }
 
 /// Densities of voxels `[lo, hi)` of a grid.
@@ -152,8 +154,10 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
         origin: hlo,
         global: full_dims,
         minmax: None,
+        bricks: None,
     };
     let minmax = MinMax::new(&field);
+    let bricks = Bricks::new(&field);
     Ok(RankData {
         layout,
         densities,
@@ -163,6 +167,7 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
         transfer,
         slices: scene.slice_count(full_dims),
         minmax,
+        bricks,
     })
 }
 
@@ -188,6 +193,7 @@ pub fn frame(
         origin: data.origin,
         global: data.full_dims,
         minmax: Some(&data.minmax),
+        bricks: Some(&data.bricks),
     };
     let part = Part {
         field,
