@@ -2,8 +2,9 @@
 //! per second from a density grid, taken the way the passes take them
 //! (oblique planes of samples, one plane after another, in voxel units),
 //! with the same sampler, voxel type (`f32` densities) and run-time choice
-//! of instruction set (the AVX2 gather sampler where the CPU has it). The renderer's samples per second are quoted as a
-//! fraction of it.
+//! of instruction set (the AVX-512 sampler on the bricked copy where the
+//! CPU has it, else the AVX2 gather sampler). The renderer's samples per
+//! second are quoted as a fraction of it.
 
 use crate::field::Field;
 use rayon::prelude::*;
@@ -26,6 +27,13 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
         minmax: None,
         bricks: None,
     };
+    // The passes' AVX-512 sampler reads the bricked copy, as in a frame.
+    let bricks = (crate::Simd::Avx512.available() == crate::Simd::Avx512)
+        .then(|| crate::field::Bricks::new(&field));
+    let field = match &bricks {
+        Some(b) => field.with_bricks(b),
+        None => field,
+    };
     let threads = rayon::current_num_threads();
     let t = Instant::now();
     let sums: Vec<f64> = (0..threads)
@@ -43,7 +51,7 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
         // The passes' AVX2 gather sampler, as they run it.
         let k = crate::simd::LightKernel {
             data: field.data,
-            bricked: &[],
+            bricked: field.bricks.map_or(&[], |b| &b.data),
             dims: field.dims,
             origin: field.origin,
             global: field.global,
@@ -62,6 +70,11 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
             step: DVec3::ZERO,
             exponent: 0.0,
         };
+        if !k.bricked.is_empty() && k.fits512() {
+            // SAFETY: the bricked copy is only made where the CPU has
+            // AVX-512 F and VL, and the indices fit.
+            return unsafe { crate::simd512::sample_planes(&k, n, count, thread) };
+        }
         if k.fits() {
             // SAFETY: the CPU has AVX2 and FMA (checked just above), and
             // the indices fit.

@@ -608,3 +608,48 @@ pub(crate) unsafe fn eye_row(
     }
     n
 }
+
+/// The ceiling's samples (see `ceiling.rs`), eight at a time through the
+/// passes' sampler; returns their sum.
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL, and `k.fits512()`.
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+pub(crate) unsafe fn sample_planes(
+    k: &LightKernel<'_>,
+    n: usize,
+    count: usize,
+    thread: usize,
+) -> f64 {
+    use tvr_scene::DVec3;
+    let m = n as f64;
+    let (di, dj, dk) = (
+        DVec3::new(0.61, 0.13, 0.32),
+        DVec3::new(-0.12, 0.66, 0.21),
+        DVec3::new(-0.3, -0.25, 0.92),
+    );
+    let centre = DVec3::splat(0.5 * m - 0.5);
+    let mut sum = sp(0.0);
+    let (lo, hi) = (sp(-0.5), sp(m - 0.5));
+    let (mut done, mut kk) = (0, thread * 7);
+    while done < count {
+        let plane = centre + ((kk % n) as f64 - 0.5 * m) * 0.5 * dk;
+        for j in 0..n {
+            let row = plane + (j as f64 - 0.5 * m) * 0.7 * dj - 0.35 * m * di;
+            let mut i = 0;
+            while i + 7 < n {
+                let iv = _mm512_mul_pd(iota(i), sp(0.7));
+                let at = |o: f64, d: f64| {
+                    _mm512_min_pd(_mm512_max_pd(_mm512_fmadd_pd(iv, sp(d), sp(o)), lo), hi)
+                };
+                let v = [at(row.x, di.x), at(row.y, di.y), at(row.z, di.z)];
+                let (d, _) = k.owned_density8(v, 0xff);
+                sum = _mm512_add_pd(sum, d);
+                i += 8;
+            }
+        }
+        done += n * (n / 8 * 8);
+        kk += 1;
+    }
+    _mm512_reduce_add_pd(sum)
+}
