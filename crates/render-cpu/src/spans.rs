@@ -9,21 +9,28 @@ use rayon::prelude::*;
 use tvr_scene::DVec3;
 use tvr_slicing::{box_corners, Plan};
 
-/// Per row and slice, the columns `[x0, x1]` to visit (`x0 > x1`: none).
+/// Per row and slice, the columns `[x0, x1]` to visit (`x0 > x1`: none),
+/// kept for cells of `CELL × CELL` pixels (or texels): a frame's serial
+/// part otherwise, and at most one pixel more on each side.
 #[derive(Debug, Clone)]
 pub struct RowSpans {
     slices: usize,
+    /// Columns of the full grid.
+    width: usize,
     x0: Vec<u32>,
     x1: Vec<u32>,
 }
+
+/// Pixels per cell side of [`RowSpans`].
+const CELL: usize = 2;
 
 impl RowSpans {
     /// The columns of row `y` that slice `k` may touch.
     #[inline]
     pub fn get(&self, y: usize, k: usize) -> Option<(usize, usize)> {
-        let i = y * self.slices + k;
-        let (a, b) = (self.x0[i], self.x1[i]);
-        (a <= b).then_some((a as usize, b as usize))
+        let i = (y / CELL) * self.slices + k;
+        let (a, b) = (self.x0[i] as usize, self.x1[i] as usize);
+        (a <= b).then(|| (a * CELL, (b * CELL + CELL - 1).min(self.width - 1)))
     }
 }
 
@@ -72,9 +79,10 @@ fn slice_range(plan: &Plan, c_lo: f64, c_hi: f64) -> Option<(usize, usize)> {
     Some((k_lo.max(0.0) as usize, k_hi.min(n - 1.0) as usize))
 }
 
-/// Row spans over a `w × h` grid of cells: `cells` maps each box (its
-/// corners) to the cells `(x0, x1, y0, y1)` it may cover (inclusive,
-/// `x0 > x1` for none), which get marked with the slices the box spans.
+/// Row spans over a `w × h` grid of pixels (or texels): `cells` maps each
+/// box (its corners) to the pixels `(x0, x1, y0, y1)` it may cover
+/// (inclusive, `x0 > x1` for none), whose cells get marked with the slices
+/// the box spans.
 pub fn row_spans(
     plan: &Plan,
     w: usize,
@@ -83,6 +91,8 @@ pub fn row_spans(
     cells: impl Fn(&[DVec3; 8]) -> (usize, usize, usize, usize) + Sync,
 ) -> RowSpans {
     let ns = plan.slices;
+    let width = w;
+    let (w, h) = (w.div_ceil(CELL), h.div_ceil(CELL));
     // Each box's slices and cells, then per cell the union of the slice
     // ranges of the boxes over it, as one interval; in bands of rows, one
     // task each (a frame's serial part otherwise).
@@ -95,7 +105,11 @@ pub fn row_spans(
             let c_hi = proj.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let (k0, k1) = slice_range(plan, c_lo, c_hi)?;
             let (x0, x1, y0, y1) = cells(&corners);
-            (x0 <= x1 && y0 <= y1).then_some((k0 as u32, k1 as u32, [x0, x1, y0, y1]))
+            (x0 <= x1 && y0 <= y1).then_some((
+                k0 as u32,
+                k1 as u32,
+                [x0 / CELL, x1 / CELL, y0 / CELL, y1 / CELL],
+            ))
         })
         .collect();
     let band = h.div_ceil(4 * rayon::current_num_threads()).max(1);
@@ -145,7 +159,12 @@ pub fn row_spans(
                 }
             }
         });
-    RowSpans { slices: ns, x0, x1 }
+    RowSpans {
+        slices: ns,
+        width,
+        x0,
+        x1,
+    }
 }
 
 /// The first unfilled slot at or after `k` (`next[k] == k` when unfilled),
