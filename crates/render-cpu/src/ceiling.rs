@@ -11,12 +11,17 @@ use rayon::prelude::*;
 use std::time::Instant;
 use tvr_scene::DVec3;
 
+/// The ceiling's voxels are 16-bit: `q/LEVELS`.
+const LEVELS: f64 = 65535.0;
+
 /// Trilinear samples per second, all threads together, from an `n³` grid,
 /// each thread taking `per_thread` samples.
 pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
+    // Densities of 16-bit data (q/65535), as the CT and MRI sets have.
     let data: Vec<f32> = (0..n * n * n)
         .map(|i| {
-            ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40) as f32 / (1u64 << 24) as f32
+            let q = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 48;
+            (q as f64 * (1.0 / LEVELS)) as f32
         })
         .collect();
     let field = Field {
@@ -29,7 +34,7 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
     };
     // The passes' AVX-512 sampler reads the bricked copy, as in a frame.
     let bricks = (crate::Simd::Avx512.available() == crate::Simd::Avx512)
-        .then(|| crate::field::Bricks::new(&field));
+        .then(|| crate::field::Bricks::new(&field, Some(LEVELS)));
     let field = match &bricks {
         Some(b) => field.with_bricks(b),
         None => field,
@@ -51,7 +56,9 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
         // The passes' AVX2 gather sampler, as they run it.
         let k = crate::simd::LightKernel {
             data: field.data,
-            bricked: field.bricks.map_or(&[], |b| &b.data),
+            bricked: field.bricks.map_or(&[], |b| b.views().0),
+            bricked16: field.bricks.map_or(&[], |b| b.views().1),
+            inv_levels: field.bricks.map_or(1.0, |b| b.views().2),
             dims: field.dims,
             origin: field.origin,
             global: field.global,
@@ -70,7 +77,7 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
             step: DVec3::ZERO,
             exponent: 0.0,
         };
-        if !k.bricked.is_empty() && k.fits512() {
+        if k.has_bricks() && k.fits512() {
             // SAFETY: the bricked copy is only made where the CPU has
             // AVX-512 F and VL, and the indices fit.
             return unsafe { crate::simd512::sample_planes(&k, n, count, thread) };

@@ -116,41 +116,102 @@ pub const APRON: usize = BRICK + 1;
 /// the held grid's end). A sample's eight neighbours then lie in one brick
 /// at fixed offsets, and the samples of a slice touch a few cache lines per
 /// brick instead of a few per sample, whatever the slice's orientation.
+///
+/// Where every density is `q/levels` for an integer `q` (the normalised
+/// values of 8- and 16-bit data) the bricks hold `q` as `u16`: a quarter
+/// of the bytes of `f32` bricks, so a slice's voxels stay in cache, and the
+/// sampler's density is `trilinear(q)/levels`, the same as from the `f32`
+/// densities up to their rounding (a few 1e-8).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bricks {
     /// Bricks along each axis.
     pub bricks: [usize; 3],
-    /// `APRON³` densities per brick, bricks x fastest.
-    pub data: Vec<f32>,
+    /// `APRON³` voxels per brick, bricks x fastest.
+    pub data: BrickData,
+}
+
+/// The voxels of [`Bricks`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum BrickData {
+    /// The densities.
+    F32(Vec<f32>),
+    /// `q` with density `q/levels`.
+    U16 {
+        /// The integers.
+        q: Vec<u16>,
+        /// Their denominator.
+        levels: f64,
+    },
 }
 
 impl Bricks {
-    /// The bricked copy of a field's held voxels.
-    pub fn new(field: &Field<'_>) -> Bricks {
+    /// The bricked copy of a field's held voxels: as `u16` numerators of
+    /// `levels` where that reproduces every density exactly (pass the
+    /// integer width of the normalisation range, if it has one), else as
+    /// `f32`.
+    pub fn new(field: &Field<'_>, levels: Option<f64>) -> Bricks {
         let n = field.dims;
         let bricks = n.map(|v| v.div_ceil(BRICK));
-        let per = APRON * APRON * APRON;
-        let mut data = vec![0f32; bricks.iter().product::<usize>() * per];
-        data.par_chunks_mut(per * bricks[0] * bricks[1])
-            .enumerate()
-            .for_each(|(bz, slab)| {
-                for (b, brick) in slab.chunks_mut(per).enumerate() {
-                    let (bx, by) = (b % bricks[0], b / bricks[0]);
-                    for lz in 0..APRON {
-                        let z = (bz * BRICK + lz).min(n[2] - 1);
-                        for ly in 0..APRON {
-                            let y = (by * BRICK + ly).min(n[1] - 1);
-                            let row = n[0] * (y + n[1] * z);
-                            for lx in 0..APRON {
-                                let x = (bx * BRICK + lx).min(n[0] - 1);
-                                brick[lx + APRON * (ly + APRON * lz)] = field.data[row + x];
-                            }
+        let numerator = |d: f32, levels: f64| -> Option<u16> {
+            let q = (d as f64 * levels).round();
+            (q <= u16::MAX as f64 && ((q * (1.0 / levels)) as f32) == d).then_some(q as u16)
+        };
+        let levels = levels.filter(|&l| {
+            l >= 1.0
+                && l <= u16::MAX as f64
+                && l.fract() == 0.0
+                && field.data.par_iter().all(|&d| numerator(d, l).is_some())
+        });
+        let data = match levels {
+            Some(levels) => BrickData::U16 {
+                q: brick_copy(field, bricks, |d| numerator(d, levels).unwrap_or(0)),
+                levels,
+            },
+            None => BrickData::F32(brick_copy(field, bricks, |d| d)),
+        };
+        Bricks { bricks, data }
+    }
+}
+
+impl Bricks {
+    /// The voxels as the AVX-512 sampler reads them: `f32` densities, or
+    /// `u16` numerators and `1/levels` (the other slice empty).
+    pub fn views(&self) -> (&[f32], &[u16], f64) {
+        match &self.data {
+            BrickData::F32(d) => (d, &[], 1.0),
+            BrickData::U16 { q, levels } => (&[], q, 1.0 / levels),
+        }
+    }
+}
+
+/// A field's held voxels brick by brick, each through `f`.
+fn brick_copy<T: Copy + Default + Send>(
+    field: &Field<'_>,
+    bricks: [usize; 3],
+    f: impl Fn(f32) -> T + Sync,
+) -> Vec<T> {
+    let n = field.dims;
+    let per = APRON * APRON * APRON;
+    let mut data = vec![T::default(); bricks.iter().product::<usize>() * per];
+    data.par_chunks_mut(per * bricks[0] * bricks[1])
+        .enumerate()
+        .for_each(|(bz, slab)| {
+            for (b, brick) in slab.chunks_mut(per).enumerate() {
+                let (bx, by) = (b % bricks[0], b / bricks[0]);
+                for lz in 0..APRON {
+                    let z = (bz * BRICK + lz).min(n[2] - 1);
+                    for ly in 0..APRON {
+                        let y = (by * BRICK + ly).min(n[1] - 1);
+                        let row = n[0] * (y + n[1] * z);
+                        for lx in 0..APRON {
+                            let x = (bx * BRICK + lx).min(n[0] - 1);
+                            brick[lx + APRON * (ly + APRON * lz)] = f(field.data[row + x]);
                         }
                     }
                 }
-            });
-        Bricks { bricks, data }
-    }
+            }
+        });
+    data
 }
 
 /// Smallest and largest density a trilinear sample can take in each brick:
@@ -197,6 +258,52 @@ impl MinMax {
             bricks,
             origin: field.origin,
             range,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bricks_hold_u16_only_where_exact() {
+        let dims = [11, 7, 9];
+        let n: usize = dims.iter().product();
+        let f32s: Vec<f32> = (0..n).map(|i| ((i * 37) % 101) as f32 / 101.0).collect();
+        let q8: Vec<f32> = (0..n)
+            .map(|i| (((i * 37) % 256) as f64 * (1.0 / 255.0)) as f32)
+            .collect();
+        let field = |data: &[f32]| -> Bricks {
+            let d = Densities {
+                dims,
+                data: data.to_vec(),
+            };
+            Bricks::new(&Field::whole(&d), Some(255.0))
+        };
+        assert!(matches!(field(&f32s).data, BrickData::F32(_)));
+        let b = field(&q8);
+        let BrickData::U16 { q, levels } = &b.data else {
+            panic!("8-bit values give u16 bricks");
+        };
+        assert_eq!(*levels, 255.0);
+        // Every stored voxel, apron included, is the (clamped) voxel it
+        // stands for.
+        for bz in 0..b.bricks[2] {
+            for by in 0..b.bricks[1] {
+                for bx in 0..b.bricks[0] {
+                    let brick = bx + b.bricks[0] * (by + b.bricks[1] * bz);
+                    for l in 0..APRON * APRON * APRON {
+                        let (lx, ly, lz) = (l % APRON, l / APRON % APRON, l / (APRON * APRON));
+                        let x = (bx * BRICK + lx).min(dims[0] - 1);
+                        let y = (by * BRICK + ly).min(dims[1] - 1);
+                        let z = (bz * BRICK + lz).min(dims[2] - 1);
+                        let want = q8[x + dims[0] * (y + dims[1] * z)];
+                        let got = q[brick * APRON * APRON * APRON + l] as f64 / levels;
+                        assert_eq!(got as f32, want);
+                    }
+                }
+            }
         }
     }
 }

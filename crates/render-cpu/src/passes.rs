@@ -545,7 +545,9 @@ impl<'a> Ctx<'a> {
     ) -> crate::simd::LightKernel<'t> {
         crate::simd::LightKernel {
             data: self.field.data,
-            bricked: self.field.bricks.map_or(&[], |b| &b.data),
+            bricked: self.field.bricks.map_or(&[], |b| b.views().0),
+            bricked16: self.field.bricks.map_or(&[], |b| b.views().1),
+            inv_levels: self.field.bricks.map_or(1.0, |b| b.views().2),
             dims: self.field.dims,
             origin: self.field.origin,
             global: self.field.global,

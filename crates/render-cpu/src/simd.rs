@@ -15,8 +15,11 @@ use crate::passes::{Pixels, RayRow};
 pub(crate) struct LightKernel<'a> {
     /// Held densities.
     pub data: &'a [f32],
-    /// The same in bricks ([`crate::Bricks`]; empty: none).
+    /// The same in bricks ([`crate::Bricks`]; both empty: none), as `f32`
+    /// densities or as `u16` numerators of density `q·inv_levels`.
     pub bricked: &'a [f32],
+    pub bricked16: &'a [u16],
+    pub inv_levels: f64,
     /// Held voxels, and their global index origin.
     pub dims: [usize; 3],
     pub origin: [usize; 3],

@@ -73,7 +73,15 @@ impl LightKernel<'_> {
     /// Whether these kernels can sample the held grid: 32-bit indices, and
     /// two voxels along x for the pair gathers of the rows.
     pub fn fits512(&self) -> bool {
-        self.fits() && self.dims[0] >= 2 && self.bricked.len() < (1 << 31)
+        self.fits()
+            && self.dims[0] >= 2
+            && self.bricked.len() < (1 << 31)
+            && self.bricked16.len() < (1 << 31)
+    }
+
+    /// Whether the sampler reads a bricked copy.
+    pub fn has_bricks(&self) -> bool {
+        !self.bricked.is_empty() || !self.bricked16.is_empty()
     }
 
     /// Densities at eight voxel indices `v` for the lanes of `m` the region
@@ -91,7 +99,7 @@ impl LightKernel<'_> {
         if m == 0 {
             return (sp(0.0), 0);
         }
-        if !self.bricked.is_empty() {
+        if self.has_bricks() {
             return self.bricked_density8(v, m);
         }
         let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
@@ -274,6 +282,25 @@ impl LightKernel<'_> {
             ),
         );
         let base = _mm256_add_epi32(_mm256_mullo_epi32(brick, set(A * A * A)), local);
+        let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
+        if !self.bricked16.is_empty() {
+            // Four gathers of u16 pairs (x, x + 1) as one 32-bit element,
+            // and the density q/levels at the end.
+            let row = |o: i32| {
+                let q = _mm256_mmask_i32gather_epi32::<2>(
+                    _mm256_setzero_si256(),
+                    m,
+                    _mm256_add_epi32(base, set(o)),
+                    self.bricked16.as_ptr() as *const i32,
+                );
+                let lo = _mm512_cvtepi32_pd(_mm256_and_si256(q, set(0xffff)));
+                let hi = _mm512_cvtepi32_pd(_mm256_srli_epi32::<16>(q));
+                _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
+            };
+            let (c00, c10, c01, c11) = (row(0), row(A), row(A * A), row(A * A + A));
+            let q = lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+            return (_mm512_mul_pd(q, sp(self.inv_levels)), full);
+        }
         // Four gathers of voxel pairs (x, x + 1) as one 64-bit element.
         let row = |o: i32| {
             let q = _mm512_mask_i32gather_epi64::<4>(
@@ -288,7 +315,6 @@ impl LightKernel<'_> {
             )));
             _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
         };
-        let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
         let (c00, c10, c01, c11) = (row(0), row(A), row(A * A), row(A * A + A));
         (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
     }

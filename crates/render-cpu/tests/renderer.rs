@@ -39,9 +39,10 @@ fn render_with(
     shading: Shading,
     opts: Options,
 ) -> Image {
-    // As the binary runs it: with the skipping grid and the bricked copy.
+    // As the binary runs it: with the skipping grid and the bricked copy
+    // (in u16 where the data are 8-bit values, see `quantised`).
     let minmax = MinMax::new(&Field::whole(vol));
-    let bricks = Bricks::new(&Field::whole(vol));
+    let bricks = Bricks::new(&Field::whole(vol), Some(255.0));
     let (f, _) = render_pass(
         plan,
         Field::whole(vol).with_minmax(&minmax).with_bricks(&bricks),
@@ -54,6 +55,14 @@ fn render_with(
     let mut img = Image::transparent(plan.camera.width, plan.camera.height);
     img.over_framelet_below(&f);
     img
+}
+
+/// The densities as 8-bit data normalise to, `q/255`: the bricked copy
+/// then holds `q` as u16.
+fn quantised(vol: &mut Densities) {
+    for d in &mut vol.data {
+        *d = ((*d as f64 * 255.0).round() * (1.0 / 255.0)) as f32;
+    }
 }
 
 fn random_curve(rng: &mut Rng, max_y: f64) -> Curve {
@@ -95,10 +104,13 @@ fn production_equals_scalar_reference_on_random_scenes() {
     for case in 0..24 {
         let dims = [rng.int(4, 18), rng.int(4, 18), rng.int(4, 18)];
         let n = dims[0] * dims[1] * dims[2];
-        let vol = Densities {
+        let mut vol = Densities {
             dims,
             data: (0..n).map(|_| rng.next() as f32).collect(),
         };
+        if case % 2 == 1 {
+            quantised(&mut vol);
+        }
         let extent = [
             rng.range(0.3, 1.0),
             rng.range(0.3, 1.0),
@@ -584,7 +596,7 @@ fn simd_light_pass_equals_the_scalar_one() {
             rng.int(8, 70),
         );
         let minmax = MinMax::new(&Field::whole(&vol));
-        let bricks = Bricks::new(&Field::whole(&vol));
+        let bricks = Bricks::new(&Field::whole(&vol), None);
         // Bricked copy or rows (the AVX-512 sampler reads either).
         let field = |bricked: bool| {
             let f = Field::whole(&vol).with_minmax(&minmax);
@@ -643,7 +655,10 @@ fn simd_eye_pass_equals_the_scalar_one() {
                 }
             })
             .collect();
-        let vol = Densities { dims, data };
+        let mut vol = Densities { dims, data };
+        if case % 4 >= 2 {
+            quantised(&mut vol);
+        }
         let tf = TransferFunction {
             curves: [
                 random_curve(&mut rng, 1.0),

@@ -157,7 +157,9 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
         bricks: None,
     };
     let minmax = MinMax::new(&field);
-    let bricks = Bricks::new(&field);
+    // Integer data normalised over an integer range: u16 bricks.
+    let width = range.1 - range.0;
+    let bricks = Bricks::new(&field, (width.fract() == 0.0).then_some(width));
     Ok(RankData {
         layout,
         densities,
