@@ -219,38 +219,27 @@ unsafe fn segment_few(few: &Few, d: __m512d) -> __m512i {
     s
 }
 
-/// Voxel index `v` along an axis of `n` voxels to the held index of the
-/// lower neighbour (held voxels `origin..origin + held`) and the fraction.
-/// The upper neighbour is the next stored voxel (the apron holds it,
-/// clamped at the end). Below the first voxel centre both neighbours are
-/// voxel 0, so the fraction is 0 there.
+/// Voxel index `v` along an axis to the held index of the lower neighbour
+/// (held voxels from `origin` on) and the fraction. The upper neighbour is
+/// the next stored voxel (the apron holds it, clamped at the end). Below
+/// the first voxel centre both neighbours are voxel 0, so the fraction is 0
+/// there. Only for owned lanes (`v` within `[−½, n − ½]`, whose neighbours
+/// the held grid has): the gathers load nothing for the others, so their
+/// indices need no clamping.
 #[inline(always)]
-unsafe fn brick_axis(v: __m512d, n: usize, origin: usize, held: usize) -> (__m256i, __m512d) {
-    let shifted = _mm512_min_pd(
-        _mm512_max_pd(_mm512_add_pd(v, sp(1.0)), sp(0.0)),
-        sp(n as f64),
-    );
-    let fl = _mm512_sub_pd(
-        _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(shifted),
-        sp(1.0),
-    );
-    let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(fl, sp(0.0));
-    let frac = _mm512_maskz_mov_pd(!below, _mm512_sub_pd(v, fl));
-    let local = _mm512_min_pd(
-        _mm512_max_pd(
-            _mm512_sub_pd(_mm512_max_pd(fl, sp(0.0)), sp(origin as f64)),
-            sp(0.0),
-        ),
-        sp(held as f64 - 1.0),
-    );
-    (_mm512_cvttpd_epi32(local), frac)
+unsafe fn brick_axis(v: __m512d, origin: usize) -> (__m256i, __m512d) {
+    let fl = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(v);
+    let inside = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(fl, sp(0.0));
+    let frac = _mm512_maskz_sub_pd(inside, v, fl);
+    let held = _mm512_sub_pd(_mm512_max_pd(fl, sp(0.0)), sp(origin as f64));
+    (_mm512_cvttpd_epi32(held), frac)
 }
 
 impl LightKernel<'_> {
     /// [`Self::owned_density8`] from the bricked copy, for owned lanes `m`.
     #[inline(always)]
     unsafe fn bricked_density8(&self, v: [__m512d; 3], m: __mmask8) -> (__m512d, __mmask8) {
-        let axis = |a: usize| brick_axis(v[a], self.global[a], self.origin[a], self.dims[a]);
+        let axis = |a: usize| brick_axis(v[a], self.origin[a]);
         let ((ix, fx), (iy, fy), (iz, fz)) = (axis(0), axis(1), axis(2));
         let set = _mm256_set1_epi32;
         let low = set(BRICK as i32 - 1);
