@@ -828,9 +828,7 @@ fn render_pass_on_worker(
     mut light: LightBuffer,
     opts: Options,
 ) -> (Framelet, PassStats) {
-    let t0 = std::time::Instant::now();
     let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
-    let t_ctx = t0.elapsed();
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
         ctx.eye_stop = 2.0;
@@ -862,7 +860,6 @@ fn render_pass_on_worker(
     };
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
-    let t_spans = t0.elapsed();
     // The light update of slice k runs beside its eye pass, from `light`
     // (T_k, which the eye pass reads) into `next`: one fork-join a slice.
     let mut next = light.clone();
@@ -959,7 +956,6 @@ fn render_pass_on_worker(
             eye();
         }
     }
-    let t_loop = t0.elapsed();
     let pixels = (0..rect.area())
         .into_par_iter()
         .map(|n| {
@@ -968,15 +964,6 @@ fn render_pass_on_worker(
         })
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
-    if std::env::var_os("TVR_TIMES").is_some() {
-        eprintln!(
-            "ctx {:?} spans {:?} loop {:?} total {:?}",
-            t_ctx,
-            t_spans - t_ctx,
-            t_loop - t_spans,
-            t0.elapsed()
-        );
-    }
     (Framelet { rect, pixels }, PassStats { samples })
 }
 
@@ -994,8 +981,9 @@ static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 });
 
-/// Rows per parallel task: a few tasks per thread, so a slice costs one
-/// fork-join of a handful of tasks rather than one per row.
+/// Rows per parallel task: sixteen tasks per thread, so a slice costs one
+/// fork-join of a few dozen tasks (few enough to be cheap, enough to
+/// balance rows of unequal cost) rather than one per row.
 fn rows_per_task(rows: usize) -> usize {
     rows.div_ceil(16 * rayon::current_num_threads()).max(1)
 }

@@ -66,7 +66,12 @@ fn quantised(vol: &mut Densities) {
 }
 
 fn random_curve(rng: &mut Rng, max_y: f64) -> Curve {
-    let n = rng.int(1, 5);
+    random_curve_of(rng, max_y, 5)
+}
+
+/// A random curve of 1 to `most` points.
+fn random_curve_of(rng: &mut Rng, max_y: f64, most: usize) -> Curve {
+    let n = rng.int(1, most);
     let mut xs: Vec<f64> = (0..n).map(|_| rng.next()).collect();
     xs.sort_by(f64::total_cmp);
     xs.dedup();
@@ -574,7 +579,7 @@ fn simd_light_pass_equals_the_scalar_one() {
                 Curve::constant(1.0),
                 Curve::constant(1.0),
                 Curve::constant(1.0),
-                random_curve(&mut rng, 0.8),
+                random_curve_of(&mut rng, 0.8, if case % 4 == 3 { 40 } else { 5 }),
             ],
         };
         let camera = Camera {
@@ -659,12 +664,15 @@ fn simd_eye_pass_equals_the_scalar_one() {
         if case % 4 >= 2 {
             quantised(&mut vol);
         }
+        // Every third case with more than 32 segments (the kernels' table
+        // gathers instead of their in-register lookups).
+        let most = if case % 3 == 2 { 14 } else { 5 };
         let tf = TransferFunction {
             curves: [
-                random_curve(&mut rng, 1.0),
-                random_curve(&mut rng, 1.0),
-                random_curve(&mut rng, 1.0),
-                random_curve(&mut rng, 0.7),
+                random_curve_of(&mut rng, 1.0, most),
+                random_curve_of(&mut rng, 1.0, most),
+                random_curve_of(&mut rng, 1.0, most),
+                random_curve_of(&mut rng, 0.7, most),
             ],
         };
         let camera = Camera {
