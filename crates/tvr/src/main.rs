@@ -219,6 +219,7 @@ impl SceneFlags {
 }
 
 fn main() -> ExitCode {
+    keep_freed_memory();
     let cli = Cli::parse();
     let world = World::new();
     let comm = world.comm();
@@ -271,6 +272,21 @@ fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
 }
 
 /// Sets the worker-thread count once for the process.
+/// Every frame allocates and frees the same few large buffers (the eye
+/// buffer, light buffers, spans). By default glibc maps each with `mmap`
+/// and unmaps it when freed, so every frame pays again for faulting in and
+/// clearing the pages (7 % of a small scene's profile); keeping freed
+/// memory in the heap lets the next frame reuse it.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only tunes the allocator's thresholds, before any
+    // thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
 fn set_threads(scene: &Scene) {
     if let Some(n) = scene.render.threads {
         // Fails only if already set, which leaves the earlier setting.
