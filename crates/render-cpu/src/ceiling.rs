@@ -41,19 +41,52 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
     };
     let threads = rayon::current_num_threads();
     let t = Instant::now();
-    let sums: Vec<f64> = (0..threads)
+    let runs: Vec<(f64, usize)> = (0..threads)
         .into_par_iter()
         .map(|th| planes(&field, n, per_thread, th))
         .collect();
     let secs = t.elapsed().as_secs_f64();
-    std::hint::black_box(sums);
-    (threads * per_thread) as f64 / secs
+    let taken: usize = runs.iter().map(|r| r.1).sum();
+    std::hint::black_box(runs);
+    taken as f64 / secs
 }
 
-fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
+/// The samples on oblique planes across an `n³` grid, rows of `n` samples
+/// about 0.7 voxel apart, the plane moving by about a voxel each time,
+/// until at least `count` are taken: `row(first, step)` takes one row
+/// (voxel index of sample `i`: `first + i·step`, to be clamped to the grid)
+/// and returns its sum and how many it took.
+fn rows(
+    n: usize,
+    count: usize,
+    thread: usize,
+    mut row: impl FnMut(DVec3, DVec3) -> (f64, usize),
+) -> (f64, usize) {
+    let m = n as f64;
+    let di = DVec3::new(0.61, 0.13, 0.32);
+    let dj = DVec3::new(-0.12, 0.66, 0.21);
+    let dk = DVec3::new(-0.3, -0.25, 0.92);
+    let centre = DVec3::splat(0.5 * m - 0.5);
+    let (mut sum, mut done) = (0.0, 0);
+    let mut k = thread * 7;
+    while done < count {
+        let plane = centre + ((k % n) as f64 - 0.5 * m) * 0.5 * dk;
+        for j in 0..n {
+            let first = plane + (j as f64 - 0.5 * m) * 0.7 * dj - 0.35 * m * di;
+            let (s, c) = row(first, 0.7 * di);
+            sum += s;
+            done += c;
+        }
+        k += 1;
+    }
+    (sum, done)
+}
+
+/// One thread's share: the samples' sum and how many it took.
+fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usize) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // The passes' AVX2 gather sampler, as they run it.
+        // The passes' vector samplers, as they run them.
         let k = crate::simd::LightKernel {
             data: field.data,
             bricked: field.bricks.map_or(&[], |b| b.views().0),
@@ -80,53 +113,46 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
         if k.has_bricks() && k.fits512() {
             // SAFETY: the bricked copy is only made where the CPU has
             // AVX-512 F and VL, and the indices fit.
-            return unsafe { crate::simd512::sample_planes(&k, n, count, thread) };
+            return rows(n, count, thread, |first, step| unsafe {
+                crate::simd512::sample_row(&k, first, step, n)
+            });
         }
         if k.fits() {
             // SAFETY: the CPU has AVX2 and FMA (checked just above), and
             // the indices fit.
-            return unsafe { crate::simd::sample_planes(&k, n, count, thread) };
+            return rows(n, count, thread, |first, step| unsafe {
+                crate::simd::sample_row(&k, first, step, n)
+            });
         }
         // SAFETY: the CPU has AVX2 and FMA (checked just above).
-        return unsafe { planes_avx2(field, n, count, thread) };
+        return rows(n, count, thread, |first, step| unsafe {
+            row_avx2(field, first, step, n)
+        });
     }
-    planes_body(field, n, count, thread)
+    rows(n, count, thread, |first, step| {
+        row_body(field, first, step, n)
+    })
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn planes_avx2(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
-    planes_body(field, n, count, thread)
+unsafe fn row_avx2(field: &Field<'_>, first: DVec3, step: DVec3, n: usize) -> (f64, usize) {
+    row_body(field, first, step, n)
 }
 
-/// Samples on oblique planes across the grid, rows of `n` samples about
-/// 0.7 voxel apart, the plane moving by about a voxel each time.
+/// A row of `n` samples by the scalar sampler.
 #[inline(always)]
-fn planes_body(field: &Field<'_>, n: usize, count: usize, thread: usize) -> f64 {
+fn row_body(field: &Field<'_>, first: DVec3, step: DVec3, n: usize) -> (f64, usize) {
     let m = n as f64;
-    let di = DVec3::new(0.61, 0.13, 0.32);
-    let dj = DVec3::new(-0.12, 0.66, 0.21);
-    let dk = DVec3::new(-0.3, -0.25, 0.92);
-    let centre = DVec3::splat(0.5 * m - 0.5);
     let mut sum = 0.0;
-    let mut done = 0;
-    let mut k = thread * 7;
-    while done < count {
-        let plane = centre + ((k % n) as f64 - 0.5 * m) * 0.5 * dk;
-        for j in 0..n {
-            let row = plane + (j as f64 - 0.5 * m) * 0.7 * dj - 0.35 * m * di;
-            for i in 0..n {
-                let v = row + i as f64 * 0.7 * di;
-                let x = [
-                    v.x.clamp(-0.5, m - 0.5),
-                    v.y.clamp(-0.5, m - 0.5),
-                    v.z.clamp(-0.5, m - 0.5),
-                ];
-                sum += field.sample_voxel(x);
-            }
-        }
-        done += n * n;
-        k += 1;
+    for i in 0..n {
+        let v = first + i as f64 * step;
+        let x = [
+            v.x.clamp(-0.5, m - 0.5),
+            v.y.clamp(-0.5, m - 0.5),
+            v.z.clamp(-0.5, m - 0.5),
+        ];
+        sum += field.sample_voxel(x);
     }
-    sum
+    (sum, n)
 }

@@ -500,63 +500,44 @@ pub(crate) unsafe fn eye_row(
     n
 }
 
-/// The ceiling's samples (see `ceiling.rs`), four at a time through the
-/// passes' gather sampler; returns their sum.
+/// One row of the ceiling's samples (see `ceiling.rs`), four at a time
+/// through the passes' gather sampler: voxel indices `first + i·step`
+/// clamped to the grid, `i < n` (the last `n mod 4` left out); returns
+/// their sum and how many it took.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA, and `k.fits()`.
 #[target_feature(enable = "avx2,fma")]
-pub(crate) unsafe fn sample_planes(
+pub(crate) unsafe fn sample_row(
     k: &LightKernel<'_>,
+    first: DVec3,
+    step: DVec3,
     n: usize,
-    count: usize,
-    thread: usize,
-) -> f64 {
+) -> (f64, usize) {
     let m = n as f64;
-    let (di, dj, dk) = (
-        DVec3::new(0.61, 0.13, 0.32),
-        DVec3::new(-0.12, 0.66, 0.21),
-        DVec3::new(-0.3, -0.25, 0.92),
-    );
-    let centre = DVec3::splat(0.5 * m - 0.5);
-    let mut sum = _mm256_setzero_pd();
     let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
     let (lo, hi) = (splat(-0.5), splat(m - 0.5));
-    let (mut done, mut kk) = (0, thread * 7);
-    while done < count {
-        let plane = centre + ((kk % n) as f64 - 0.5 * m) * 0.5 * dk;
-        for j in 0..n {
-            let row = plane + (j as f64 - 0.5 * m) * 0.7 * dj - 0.35 * m * di;
-            let mut i = 0;
-            while i + 3 < n {
-                let iv = _mm256_mul_pd(
-                    _mm256_setr_pd(i as f64, (i + 1) as f64, (i + 2) as f64, (i + 3) as f64),
-                    splat(0.7),
-                );
-                let v = [
-                    _mm256_min_pd(
-                        _mm256_max_pd(_mm256_fmadd_pd(iv, splat(di.x), splat(row.x)), lo),
-                        hi,
-                    ),
-                    _mm256_min_pd(
-                        _mm256_max_pd(_mm256_fmadd_pd(iv, splat(di.y), splat(row.y)), lo),
-                        hi,
-                    ),
-                    _mm256_min_pd(
-                        _mm256_max_pd(_mm256_fmadd_pd(iv, splat(di.z), splat(row.z)), lo),
-                        hi,
-                    ),
-                ];
-                if let Some((d, _)) = k.density4(v, all) {
-                    sum = _mm256_add_pd(sum, d);
-                }
-                i += 4;
-            }
+    let mut sum = _mm256_setzero_pd();
+    let mut i = 0;
+    while i + 3 < n {
+        let iv = _mm256_setr_pd(i as f64, (i + 1) as f64, (i + 2) as f64, (i + 3) as f64);
+        let at = |o: f64, d: f64| {
+            _mm256_min_pd(
+                _mm256_max_pd(_mm256_fmadd_pd(iv, splat(d), splat(o)), lo),
+                hi,
+            )
+        };
+        let v = [
+            at(first.x, step.x),
+            at(first.y, step.y),
+            at(first.z, step.z),
+        ];
+        if let Some((d, _)) = k.density4(v, all) {
+            sum = _mm256_add_pd(sum, d);
         }
-        done += n * (n / 4 * 4);
-        kk += 1;
+        i += 4;
     }
     let mut out = [0.0f64; 4];
     _mm256_storeu_pd(out.as_mut_ptr(), sum);
-    out.iter().sum()
+    (out.iter().sum(), i)
 }

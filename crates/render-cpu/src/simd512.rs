@@ -157,25 +157,12 @@ impl LightKernel<'_> {
                 _mm256_add_epi32(iy, _mm256_mullo_epi32(set(dy), iz)),
             ),
         );
-        let row = |o: __m256i| {
-            let q = _mm512_mask_i32gather_epi64::<4>(
-                _mm512_setzero_si512(),
-                m,
-                _mm256_add_epi32(b0, o),
-                self.data.as_ptr() as *const i64,
-            );
-            let lo = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(q)));
-            let hi = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(
-                _mm512_srli_epi64::<32>(q),
-            )));
-            _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
-        };
-        let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
-        let c00 = row(_mm256_setzero_si256());
-        let c10 = row(sy);
-        let c01 = row(sz);
-        let c11 = row(_mm256_add_epi32(sy, sz));
-        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
+        let d = self.data;
+        let c00 = pairs32(d, b0, m, fx);
+        let c10 = pairs32(d, _mm256_add_epi32(b0, sy), m, fx);
+        let c01 = pairs32(d, _mm256_add_epi32(b0, sz), m, fx);
+        let c11 = pairs32(d, _mm256_add_epi32(b0, _mm256_add_epi32(sy, sz)), m, fx);
+        (lerp8(lerp8(c00, c10, fy), lerp8(c01, c11, fy), fz), full)
     }
 }
 
@@ -217,6 +204,45 @@ unsafe fn segment_few(few: &Few, d: __m512d) -> __m512i {
         s = _mm512_mask_add_epi64(s, up, s, _mm512_set1_epi64(step));
     }
     s
+}
+
+/// `a + f·(b − a)` in eight lanes.
+#[inline(always)]
+unsafe fn lerp8(a: __m512d, b: __m512d, f: __m512d) -> __m512d {
+    _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a)
+}
+
+/// Eight `f32` voxel pairs `(x, x + 1)` gathered as 64-bit elements at
+/// `data + idx` (lanes of `m`), interpolated at fractions `fx`. (Functions
+/// rather than closures: a closure that is not inlined would call every
+/// intrinsic in it as a function.)
+#[inline(always)]
+unsafe fn pairs32(data: &[f32], idx: __m256i, m: __mmask8, fx: __m512d) -> __m512d {
+    let q = _mm512_mask_i32gather_epi64::<4>(
+        _mm512_setzero_si512(),
+        m,
+        idx,
+        data.as_ptr() as *const i64,
+    );
+    let lo = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(q)));
+    let hi = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(
+        _mm512_srli_epi64::<32>(q),
+    )));
+    lerp8(lo, hi, fx)
+}
+
+/// Eight `u16` voxel pairs gathered as 32-bit elements, likewise.
+#[inline(always)]
+unsafe fn pairs16(data: &[u16], idx: __m256i, m: __mmask8, fx: __m512d) -> __m512d {
+    let q = _mm256_mmask_i32gather_epi32::<2>(
+        _mm256_setzero_si256(),
+        m,
+        idx,
+        data.as_ptr() as *const i32,
+    );
+    let lo = _mm512_cvtepi32_pd(_mm256_and_si256(q, _mm256_set1_epi32(0xffff)));
+    let hi = _mm512_cvtepi32_pd(_mm256_srli_epi32::<16>(q));
+    lerp8(lo, hi, fx)
 }
 
 /// Voxel index `v` along an axis to the held index of the lower neighbour
@@ -271,41 +297,22 @@ impl LightKernel<'_> {
             ),
         );
         let base = _mm256_add_epi32(_mm256_mullo_epi32(brick, set(A * A * A)), local);
-        let lerp = |a: __m512d, b: __m512d, f: __m512d| _mm512_fmadd_pd(f, _mm512_sub_pd(b, a), a);
+        let at = |o: i32| _mm256_add_epi32(base, set(o));
+        let (i00, i10, i01, i11) = (at(0), at(A), at(A * A), at(A * A + A));
         if !self.bricked16.is_empty() {
             // Four gathers of u16 pairs (x, x + 1) as one 32-bit element,
             // and the density q/levels at the end.
-            let row = |o: i32| {
-                let q = _mm256_mmask_i32gather_epi32::<2>(
-                    _mm256_setzero_si256(),
-                    m,
-                    _mm256_add_epi32(base, set(o)),
-                    self.bricked16.as_ptr() as *const i32,
-                );
-                let lo = _mm512_cvtepi32_pd(_mm256_and_si256(q, set(0xffff)));
-                let hi = _mm512_cvtepi32_pd(_mm256_srli_epi32::<16>(q));
-                _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
-            };
-            let (c00, c10, c01, c11) = (row(0), row(A), row(A * A), row(A * A + A));
-            let q = lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+            let d = &self.bricked16;
+            let (c00, c10) = (pairs16(d, i00, m, fx), pairs16(d, i10, m, fx));
+            let (c01, c11) = (pairs16(d, i01, m, fx), pairs16(d, i11, m, fx));
+            let q = lerp8(lerp8(c00, c10, fy), lerp8(c01, c11, fy), fz);
             return (_mm512_mul_pd(q, sp(self.inv_levels)), full);
         }
-        // Four gathers of voxel pairs (x, x + 1) as one 64-bit element.
-        let row = |o: i32| {
-            let q = _mm512_mask_i32gather_epi64::<4>(
-                _mm512_setzero_si512(),
-                m,
-                _mm256_add_epi32(base, set(o)),
-                self.bricked.as_ptr() as *const i64,
-            );
-            let lo = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(q)));
-            let hi = _mm512_cvtps_pd(_mm256_castsi256_ps(_mm512_cvtepi64_epi32(
-                _mm512_srli_epi64::<32>(q),
-            )));
-            _mm512_fmadd_pd(fx, _mm512_sub_pd(hi, lo), lo)
-        };
-        let (c00, c10, c01, c11) = (row(0), row(A), row(A * A), row(A * A + A));
-        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
+        // Four gathers of f32 voxel pairs (x, x + 1) as one 64-bit element.
+        let d = &self.bricked;
+        let (c00, c10) = (pairs32(d, i00, m, fx), pairs32(d, i10, m, fx));
+        let (c01, c11) = (pairs32(d, i01, m, fx), pairs32(d, i11, m, fx));
+        (lerp8(lerp8(c00, c10, fy), lerp8(c01, c11, fy), fz), full)
     }
 }
 
@@ -624,47 +631,37 @@ pub(crate) unsafe fn eye_row(
     n
 }
 
-/// The ceiling's samples (see `ceiling.rs`), eight at a time through the
-/// passes' sampler; returns their sum.
+/// One row of the ceiling's samples (see `ceiling.rs`), eight at a time
+/// through the passes' sampler: voxel indices `first + i·step` clamped to
+/// the grid, `i < n` (the last `n mod 8` left out); returns their sum and
+/// how many it took.
 ///
 /// # Safety
 /// The CPU must have AVX-512 F and VL, and `k.fits512()`.
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-pub(crate) unsafe fn sample_planes(
+pub(crate) unsafe fn sample_row(
     k: &LightKernel<'_>,
+    first: tvr_scene::DVec3,
+    step: tvr_scene::DVec3,
     n: usize,
-    count: usize,
-    thread: usize,
-) -> f64 {
-    use tvr_scene::DVec3;
+) -> (f64, usize) {
     let m = n as f64;
-    let (di, dj, dk) = (
-        DVec3::new(0.61, 0.13, 0.32),
-        DVec3::new(-0.12, 0.66, 0.21),
-        DVec3::new(-0.3, -0.25, 0.92),
-    );
-    let centre = DVec3::splat(0.5 * m - 0.5);
-    let mut sum = sp(0.0);
     let (lo, hi) = (sp(-0.5), sp(m - 0.5));
-    let (mut done, mut kk) = (0, thread * 7);
-    while done < count {
-        let plane = centre + ((kk % n) as f64 - 0.5 * m) * 0.5 * dk;
-        for j in 0..n {
-            let row = plane + (j as f64 - 0.5 * m) * 0.7 * dj - 0.35 * m * di;
-            let mut i = 0;
-            while i + 7 < n {
-                let iv = _mm512_mul_pd(iota(i), sp(0.7));
-                let at = |o: f64, d: f64| {
-                    _mm512_min_pd(_mm512_max_pd(_mm512_fmadd_pd(iv, sp(d), sp(o)), lo), hi)
-                };
-                let v = [at(row.x, di.x), at(row.y, di.y), at(row.z, di.z)];
-                let (d, _) = k.owned_density8(v, 0xff);
-                sum = _mm512_add_pd(sum, d);
-                i += 8;
-            }
-        }
-        done += n * (n / 8 * 8);
-        kk += 1;
+    let mut sum = sp(0.0);
+    let mut i = 0;
+    while i + 7 < n {
+        let iv = iota(i);
+        let at = |o: f64, d: f64| {
+            _mm512_min_pd(_mm512_max_pd(_mm512_fmadd_pd(iv, sp(d), sp(o)), lo), hi)
+        };
+        let v = [
+            at(first.x, step.x),
+            at(first.y, step.y),
+            at(first.z, step.z),
+        ];
+        let (d, _) = k.owned_density8(v, 0xff);
+        sum = _mm512_add_pd(sum, d);
+        i += 8;
     }
-    _mm512_reduce_add_pd(sum)
+    (_mm512_reduce_add_pd(sum), i)
 }
