@@ -1015,14 +1015,31 @@ fn log2(x: f64) -> f64 {
     }
     let z = (m - 1.0) / (m + 1.0);
     let z2 = z * z;
-    let s = 2.0 / 11.0;
-    let s = s * z2 + 2.0 / 9.0;
-    let s = s * z2 + 2.0 / 7.0;
-    let s = s * z2 + 2.0 / 5.0;
-    let s = s * z2 + 2.0 / 3.0;
-    let s = s * z2 + 2.0;
+    let s = LOG_SERIES[1..]
+        .iter()
+        .fold(LOG_SERIES[0], |s, &c| s * z2 + c);
     k as f64 + z * s * std::f64::consts::LOG2_E
 }
+
+/// `2·atanh(z)/z = Σ 2z^{2i}/(2i + 1)`, highest power first, to `z¹⁰`
+/// (what `log2` and the vector kernels evaluate by Horner's rule).
+pub(crate) const LOG_SERIES: [f64; 6] =
+    [2.0 / 11.0, 2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0, 2.0];
+
+/// `e^t = Σ tⁱ/i!`, highest power first, to `t⁹` (what `exp2` and the
+/// vector kernels evaluate by Horner's rule).
+pub(crate) const EXP_SERIES: [f64; 10] = [
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
 
 /// `2^y` for `y ≤ 0` (0 below −1022): `y = n + f`, `n` the nearest
 /// integer, `|f| ≤ ½`, `2^f = e^t`, `t = f·ln 2`, by its Taylor series to
@@ -1037,16 +1054,9 @@ fn exp2(y: f64) -> f64 {
     const MAGIC: f64 = 6_755_399_441_055_744.0;
     let n = (y + MAGIC) - MAGIC;
     let t = (y - n) * std::f64::consts::LN_2;
-    let p = 1.0 / 362_880.0;
-    let p = p * t + 1.0 / 40_320.0;
-    let p = p * t + 1.0 / 5_040.0;
-    let p = p * t + 1.0 / 720.0;
-    let p = p * t + 1.0 / 120.0;
-    let p = p * t + 1.0 / 24.0;
-    let p = p * t + 1.0 / 6.0;
-    let p = p * t + 0.5;
-    let p = p * t + 1.0;
-    let p = p * t + 1.0;
+    let p = EXP_SERIES[1..]
+        .iter()
+        .fold(EXP_SERIES[0], |p, &c| p * t + c);
     p * f64::from_bits(((n as i64 + 1023) as u64) << 52)
 }
 

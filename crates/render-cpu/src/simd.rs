@@ -9,7 +9,7 @@ use std::arch::x86_64::*;
 use tvr_scene::DVec3;
 
 use crate::field::BRICK;
-use crate::passes::{Pixels, RayRow};
+use crate::passes::{Pixels, RayRow, EXP_SERIES, LOG_SERIES};
 
 /// What the kernel reads, laid out for gathers.
 pub(crate) struct LightKernel<'a> {
@@ -194,8 +194,8 @@ unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let k = _mm256_add_pd(k, _mm256_and_pd(big, splat(1.0)));
     let z = _mm256_div_pd(_mm256_sub_pd(m, splat(1.0)), _mm256_add_pd(m, splat(1.0)));
     let z2 = _mm256_mul_pd(z, z);
-    let mut s = splat(2.0 / 11.0);
-    for c in [2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0, 2.0] {
+    let mut s = splat(LOG_SERIES[0]);
+    for &c in &LOG_SERIES[1..] {
         s = _mm256_fmadd_pd(s, z2, splat(c));
     }
     let log2 = _mm256_fmadd_pd(_mm256_mul_pd(z, s), splat(std::f64::consts::LOG2_E), k);
@@ -207,18 +207,8 @@ unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let shifted = _mm256_add_pd(y, splat(MAGIC));
     let n = _mm256_sub_pd(shifted, splat(MAGIC));
     let t = _mm256_mul_pd(_mm256_sub_pd(y, n), splat(std::f64::consts::LN_2));
-    let mut p = splat(1.0 / 362_880.0);
-    for c in [
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
+    let mut p = splat(EXP_SERIES[0]);
+    for &c in &EXP_SERIES[1..] {
         p = _mm256_fmadd_pd(p, t, splat(c));
     }
     let ni = _mm256_sub_epi64(

@@ -11,7 +11,7 @@ use std::arch::x86_64::*;
 
 use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
-use crate::passes::Pixels;
+use crate::passes::{Pixels, EXP_SERIES, LOG_SERIES};
 use crate::simd::{EyeRow, LightKernel};
 
 #[inline(always)]
@@ -383,8 +383,8 @@ unsafe fn transmit8(a: __m512d, e: __m512d) -> __m512d {
     let k = _mm512_mask_add_pd(k, big, k, sp(1.0));
     let z = _mm512_mul_pd(_mm512_sub_pd(m, sp(1.0)), recip(_mm512_add_pd(m, sp(1.0))));
     let z2 = _mm512_mul_pd(z, z);
-    let mut s = sp(2.0 / 11.0);
-    for c in [2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0, 2.0] {
+    let mut s = sp(LOG_SERIES[0]);
+    for &c in &LOG_SERIES[1..] {
         s = _mm512_fmadd_pd(s, z2, sp(c));
     }
     let log2 = _mm512_fmadd_pd(_mm512_mul_pd(z, s), sp(std::f64::consts::LOG2_E), k);
@@ -394,18 +394,8 @@ unsafe fn transmit8(a: __m512d, e: __m512d) -> __m512d {
     let y = _mm512_max_pd(y, sp(-1022.0));
     let n = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(y);
     let t = _mm512_mul_pd(_mm512_sub_pd(y, n), sp(std::f64::consts::LN_2));
-    let mut p = sp(1.0 / 362_880.0);
-    for c in [
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
+    let mut p = sp(EXP_SERIES[0]);
+    for &c in &EXP_SERIES[1..] {
         p = _mm512_fmadd_pd(p, t, sp(c));
     }
     _mm512_maskz_mov_pd(keep, _mm512_scalef_pd(p, n))
