@@ -1,7 +1,8 @@
-//! The light pass's row loop on AVX2 + FMA, four light texels at a time in
-//! double precision: the same arithmetic as the scalar loop (positions,
+//! The row loops of both passes on AVX2 + FMA, four samples at a time in
+//! double precision: the same arithmetic as the scalar loops (positions,
 //! ownership, the empty-brick test, trilinear sampling, classification,
-//! `(1 − A)^e`), with gathers for the voxels and tables. Chosen at run time.
+//! `(1 − A)^e`, the light-buffer lookup, compositing), with gathers for the
+//! voxels and tables. Chosen at run time where AVX-512 is not there.
 
 #![cfg(target_arch = "x86_64")]
 
