@@ -1,8 +1,10 @@
 //! The row loops on AVX-512: eight samples per step in double precision,
-//! the same arithmetic as the scalar loops, with mask registers instead of
-//! blends and branches, masked gathers (inactive lanes load nothing), no
-//! scalar tail (the last step is masked), and the curves found by two
-//! lookups in a fine binning ([`crate::classify::Fine`]). Chosen at run
+//! the scalar loops' arithmetic up to rounding, with mask registers instead
+//! of blends and branches, masked gathers (inactive lanes load nothing), no
+//! scalar tail (the last step is masked). The voxels come from the bricked
+//! copy ([`crate::Bricks`]) where there is one, else from the rows; the
+//! curves' segments by permutes across registers (up to 32 segments) or
+//! two lookups in a fine binning ([`crate::classify::Fine`]). Chosen at run
 //! time where the CPU has AVX-512 F and VL.
 
 #![cfg(target_arch = "x86_64")]
