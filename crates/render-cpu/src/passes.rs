@@ -845,16 +845,10 @@ fn render_pass_on_worker(
         })
         .collect();
     let ray_row = |y: usize| {
-        // Camera::ray_dir before normalising: f + a·r + b·u with
-        // a = (2(x + ½)/W − 1)·t·W/H, linear in x.
-        let cam = &plan.camera;
-        let t = cam.tan_half_fov();
-        let (w, h) = (cam.width as f64, cam.height as f64);
-        let b = (1.0 - 2.0 * (y as f64 + 0.5) / h) * t;
-        let bs = &plan.basis;
+        let (d0, dx) = plan.camera.row_rays(&plan.basis, y);
         RayRow {
-            d0: bs.f + (t / h - t * w / h) * bs.r + b * bs.u,
-            dx: (2.0 * t / h) * bs.r,
+            d0,
+            dx,
             column: rect.x,
         }
     };

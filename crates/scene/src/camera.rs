@@ -84,6 +84,19 @@ impl Camera {
         (basis.f + a * basis.r + b * basis.u).normalize()
     }
 
+    /// Row `y`'s rays before normalising: pixel `x` looks along
+    /// `d0 + x·dx`, the `f + a·r + b·u` of [`Camera::ray_dir`] with `a`
+    /// written as linear in `x`, `a = x·2t/H + t/H − t·W/H`.
+    pub fn row_rays(&self, basis: &Basis, y: usize) -> (DVec3, DVec3) {
+        let t = self.tan_half_fov();
+        let (w, h) = (self.width as f64, self.height as f64);
+        let b = (1.0 - 2.0 * (y as f64 + 0.5) / h) * t;
+        (
+            basis.f + (t / h - t * w / h) * basis.r + b * basis.u,
+            (2.0 * t / h) * basis.r,
+        )
+    }
+
     /// Checks the camera: positive size and distance, elevation within
     /// ±89.9°, and `tan(fov_y/2)·√(1 + (W/H)²) < 1` so that every ray sees
     /// the slices in the same order.
@@ -144,6 +157,28 @@ mod tests {
         // Top-left pixel looks up and to the left.
         let d = c.ray_dir(&b, 0, 0);
         assert!(d.x < 0.0 && d.y > 0.0 && d.z < 0.0);
+    }
+
+    #[test]
+    fn row_rays_are_the_pixel_rays_unnormalised() {
+        let c = Camera {
+            azimuth: 37.0,
+            elevation: -21.0,
+            width: 61,
+            height: 23,
+            ..Camera::default()
+        };
+        let b = c.basis();
+        for y in [0, 7, 22] {
+            let (d0, dx) = c.row_rays(&b, y);
+            for x in [0, 30, 60] {
+                let d = (d0 + x as f64 * dx).normalize();
+                assert!(
+                    (d - c.ray_dir(&b, x, y)).length() < 1e-15,
+                    "pixel ({x}, {y})"
+                );
+            }
+        }
     }
 
     #[test]
