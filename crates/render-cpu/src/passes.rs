@@ -844,14 +844,17 @@ fn render_pass_on_worker(
             plan.eye_exponent(plan.camera.ray_dir(&plan.basis, x, y))
         })
         .collect();
-    let ray_row = |y: usize| {
-        let (d0, dx) = plan.camera.row_rays(&plan.basis, y);
-        RayRow {
-            d0,
-            dx,
-            column: rect.x,
-        }
-    };
+    // Each framelet row's rays, once for all slices.
+    let ray_rows: Vec<RayRow> = (rect.y..rect.y + rect.h)
+        .map(|y| {
+            let (d0, dx) = plan.camera.row_rays(&plan.basis, y);
+            RayRow {
+                d0,
+                dx,
+                column: rect.x,
+            }
+        })
+        .collect();
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
     // The light update of slice k runs beside its eye pass, from `light`
@@ -926,7 +929,7 @@ fn render_pass_on_worker(
                     };
                     ctx.eye_row(
                         &mut px,
-                        ray_row(y),
+                        ray_rows[y - rect.y],
                         sx0 - rect.x,
                         sx1 - rect.x,
                         c,
