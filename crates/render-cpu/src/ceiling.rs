@@ -87,11 +87,12 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usi
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
         // The passes' vector samplers, as they run them.
+        let (bricked, bricked16, inv_levels) = field.brick_views();
         let k = crate::simd::LightKernel {
             data: field.data,
-            bricked: field.bricks.map_or(&[], |b| b.views().0),
-            bricked16: field.bricks.map_or(&[], |b| b.views().1),
-            inv_levels: field.bricks.map_or(1.0, |b| b.views().2),
+            bricked,
+            bricked16,
+            inv_levels,
             dims: field.dims,
             origin: field.origin,
             global: field.global,

@@ -39,6 +39,12 @@ impl<'a> Field<'a> {
         }
     }
 
+    /// The bricked copy as the AVX-512 sampler reads it ([`Bricks::views`];
+    /// both slices empty without one).
+    pub fn brick_views(&self) -> (&'a [f32], &'a [u16], f64) {
+        self.bricks.map_or((&[], &[], 1.0), |b| b.views())
+    }
+
     /// The same field with its bricked copy for the AVX-512 sampler.
     pub fn with_bricks(self, b: &'a Bricks) -> Field<'a> {
         Field {

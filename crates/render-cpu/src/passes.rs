@@ -543,11 +543,12 @@ impl<'a> Ctx<'a> {
         step: DVec3,
         exponent: f64,
     ) -> crate::simd::LightKernel<'t> {
+        let (bricked, bricked16, inv_levels) = self.field.brick_views();
         crate::simd::LightKernel {
             data: self.field.data,
-            bricked: self.field.bricks.map_or(&[], |b| b.views().0),
-            bricked16: self.field.bricks.map_or(&[], |b| b.views().1),
-            inv_levels: self.field.bricks.map_or(1.0, |b| b.views().2),
+            bricked,
+            bricked16,
+            inv_levels,
             dims: self.field.dims,
             origin: self.field.origin,
             global: self.field.global,

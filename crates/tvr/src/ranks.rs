@@ -157,9 +157,9 @@ pub fn prepare(scene: &Scene, comm: &dyn Comm) -> Result<RankData> {
         bricks: None,
     };
     let minmax = MinMax::new(&field);
-    // Integer data normalised over an integer range: u16 bricks.
-    let width = range.1 - range.0;
-    let bricks = Bricks::new(&field, (width.fract() == 0.0).then_some(width));
+    // Integer data normalised over an integer range get u16 bricks
+    // (`Bricks::new` checks that every density is a multiple of 1/width).
+    let bricks = Bricks::new(&field, Some(range.1 - range.0));
     Ok(RankData {
         layout,
         densities,
