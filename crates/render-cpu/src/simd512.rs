@@ -10,6 +10,7 @@
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
+use std::mem::MaybeUninit;
 
 use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
@@ -426,7 +427,7 @@ pub(crate) unsafe fn light_row(
     let (base, step) = (k.base, k.step);
     let e = sp(k.exponent);
     let mut n = 0u64;
-    let mut dens = [sp(0.0); CHUNK / 8];
+    let mut dens = [MaybeUninit::<__m512d>::uninit(); CHUNK / 8];
     let mut masks = [0 as __mmask8; CHUNK / 8];
     let mut c0 = x0;
     while c0 <= x1 {
@@ -444,15 +445,17 @@ pub(crate) unsafe fn light_row(
             let t = _mm512_maskz_loadu_pd(lanes, row.as_ptr().add(i));
             let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
             let (d, m) = k.owned_density8(v, m);
-            dens[g] = d;
+            dens[g].write(d);
             masks[g] = m;
             n += m.count_ones() as u64;
         }
         for g in 0..groups {
-            let (d, m) = (dens[g], masks[g]);
+            let m = masks[g];
             if m == 0 {
                 continue;
             }
+            // SAFETY: written in the first loop for every group.
+            let d = dens[g].assume_init();
             let s = segment8(f, d, m);
             let alpha = channel8(f, 3, s, d, m);
             let opaque = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, alpha, sp(0.0));
@@ -487,72 +490,65 @@ pub(crate) unsafe fn eye_row(
     let mut n = 0u64;
     let r1 = e.res as f64 - 1.0;
     let kk = e.res as f64 / (2.0 * e.half_width);
-    let mut dens = [sp(0.0); CHUNK / 8];
-    let mut coords = [[sp(0.0); 2]; CHUNK / 8];
+    // Pixel x's unnormalised ray D = d0 + x·dx meets plane x·h = c at
+    // p = eye + t·D, t = (c − eye·h)/(D·h). Everything the row needs of p
+    // is affine in p, so of the form A + t·(B + x·C) with A, B, C per row:
+    // D·h, the voxel index p·scale + offset, and the light buffer's
+    // continuous texel coordinates ((p·e + a)·R/(2a) − ½ for e = e_x, e_y).
+    let (d0, dx) = (e.ray.d0, e.ray.dx);
+    let (h0, hx) = (d0.dot(e.h), dx.dot(e.h));
+    let v0 = e.eye * e.scale + e.offset;
+    let (vd0, vdx) = (d0 * e.scale, dx * e.scale);
+    let texel = |ax: tvr_scene::DVec3| {
+        (
+            (e.eye.dot(ax) + e.half_width) * kk - 0.5,
+            kk * d0.dot(ax),
+            kk * dx.dot(ax),
+        )
+    };
+    let (tx, ty) = (texel(e.e_x), texel(e.e_y));
+    let mut dens = [MaybeUninit::<__m512d>::uninit(); CHUNK / 8];
+    let mut ts = [MaybeUninit::<__m512d>::uninit(); CHUNK / 8];
     let mut masks = [0 as __mmask8; CHUNK / 8];
     let mut c0 = x0;
     while c0 <= x1 {
         let c1 = x1.min(c0 + CHUNK - 1);
         let groups = (c1 + 1 - c0).div_ceil(8);
-        // Densities and light-buffer coordinates of every pixel first.
+        // Densities (and ray parameters) of every pixel first.
         for g in 0..groups {
             let i = c0 + 8 * g;
             let lanes = first(c1 + 1 - i);
             masks[g] = 0;
             let acc = _mm512_maskz_loadu_pd(lanes, px.alpha.as_ptr().add(i));
             let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, acc, sp(e.stop));
-            // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
-            // eye + t·D, t = (c − eye·h)/(D·h).
             let x = iota(i + e.ray.column);
-            let dir = [
-                _mm512_fmadd_pd(x, sp(e.ray.dx.x), sp(e.ray.d0.x)),
-                _mm512_fmadd_pd(x, sp(e.ray.dx.y), sp(e.ray.d0.y)),
-                _mm512_fmadd_pd(x, sp(e.ray.dx.z), sp(e.ray.d0.z)),
-            ];
-            let dh = _mm512_fmadd_pd(
-                dir[2],
-                sp(e.h.z),
-                _mm512_fmadd_pd(dir[1], sp(e.h.y), _mm512_mul_pd(dir[0], sp(e.h.x))),
-            );
-            let t = _mm512_mul_pd(sp(e.plane), recip(dh));
+            let t = _mm512_mul_pd(sp(e.plane), recip(_mm512_fmadd_pd(x, sp(hx), sp(h0))));
             let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, t, sp(0.0));
             let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
             if m == 0 {
                 continue;
             }
-            let p = [
-                _mm512_fmadd_pd(t, dir[0], sp(e.eye.x)),
-                _mm512_fmadd_pd(t, dir[1], sp(e.eye.y)),
-                _mm512_fmadd_pd(t, dir[2], sp(e.eye.z)),
-            ];
+            let at = |a: f64, b: f64, c: f64| {
+                _mm512_fmadd_pd(t, _mm512_fmadd_pd(x, sp(c), sp(b)), sp(a))
+            };
             let v = [
-                _mm512_fmadd_pd(p[0], sp(e.scale.x), sp(e.offset.x)),
-                _mm512_fmadd_pd(p[1], sp(e.scale.y), sp(e.offset.y)),
-                _mm512_fmadd_pd(p[2], sp(e.scale.z), sp(e.offset.z)),
+                at(v0.x, vd0.x, vdx.x),
+                at(v0.y, vd0.y, vdx.y),
+                at(v0.z, vd0.z, vdx.z),
             ];
             let (d, m) = k.owned_density8(v, m);
             n += m.count_ones() as u64;
-            // The light buffer's continuous texel coordinates of p.
-            let coord = |ax: tvr_scene::DVec3| {
-                let dot = _mm512_fmadd_pd(
-                    p[2],
-                    sp(ax.z),
-                    _mm512_fmadd_pd(p[1], sp(ax.y), _mm512_mul_pd(p[0], sp(ax.x))),
-                );
-                _mm512_sub_pd(
-                    _mm512_mul_pd(_mm512_add_pd(dot, sp(e.half_width)), sp(kk)),
-                    sp(0.5),
-                )
-            };
-            dens[g] = d;
-            coords[g] = [coord(e.e_x), coord(e.e_y)];
+            dens[g].write(d);
+            ts[g].write(t);
             masks[g] = m;
         }
         for g in 0..groups {
-            let (d, m) = (dens[g], masks[g]);
+            let m = masks[g];
             if m == 0 {
                 continue;
             }
+            // SAFETY: written in the first loop wherever the mask is set.
+            let d = dens[g].assume_init();
             let s = segment8(f, d, m);
             let a = channel8(f, 3, s, d, m);
             let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, a, sp(0.0));
@@ -564,7 +560,12 @@ pub(crate) unsafe fn eye_row(
             let exps = _mm512_maskz_loadu_pd(m, px.exps.as_ptr().add(at));
             let alpha = _mm512_sub_pd(sp(1.0), transmit8(a, exps));
             // T_k by a bilinear lookup, indices clamped to [0, R − 1].
-            let [s_, q] = coords[g];
+            let t = ts[g].assume_init();
+            let x = iota(at + e.ray.column);
+            let coord = |(a, b, c): (f64, f64, f64)| {
+                _mm512_fmadd_pd(t, _mm512_fmadd_pd(x, sp(c), sp(b)), sp(a))
+            };
+            let (s_, q) = (coord(tx), coord(ty));
             let floor = |x: __m512d| {
                 _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(x)
             };
