@@ -249,59 +249,59 @@ unsafe fn pairs16(data: &[u16], idx: __m256i, m: __mmask8, fx: __m512d) -> __m51
 }
 
 /// Voxel index `v` along an axis to the held index of the lower neighbour
-/// (held voxels from `origin` on) and the fraction. The upper neighbour is
-/// the next stored voxel (the apron holds it, clamped at the end). Below
-/// the first voxel centre both neighbours are voxel 0, so the fraction is 0
-/// there. Only for owned lanes (`v` within `[−½, n − ½]`, whose neighbours
-/// the held grid has): the gathers load nothing for the others, so their
-/// indices need no clamping.
+/// (held voxels from `origin` on, as an integer-valued `f64`) and the
+/// fraction. The upper neighbour is the next stored voxel (the apron holds
+/// it, clamped at the end). Below the first voxel centre both neighbours
+/// are voxel 0, so the fraction is 0 there. Only for owned lanes (`v`
+/// within `[−½, n − ½]`, whose neighbours the held grid has): the gathers
+/// load nothing for the others, so their indices need no clamping.
 #[inline(always)]
-unsafe fn brick_axis(v: __m512d, origin: usize) -> (__m256i, __m512d) {
+unsafe fn brick_axis(v: __m512d, origin: usize) -> (__m512d, __m512d) {
     let fl = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(v);
     let inside = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(fl, sp(0.0));
     let frac = _mm512_maskz_sub_pd(inside, v, fl);
     let held = _mm512_sub_pd(_mm512_max_pd(fl, sp(0.0)), sp(origin as f64));
-    (_mm512_cvttpd_epi32(held), frac)
+    (held, frac)
+}
+
+/// A held index to its brick and its place in the brick, `(⌊i/B⌋, i mod B)`,
+/// exact in `f64` (integers, and `1/B` a power of two).
+#[inline(always)]
+unsafe fn split_brick(held: __m512d) -> (__m512d, __m512d) {
+    let b = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(_mm512_mul_pd(
+        held,
+        sp(1.0 / BRICK as f64),
+    ));
+    (b, _mm512_fnmadd_pd(b, sp(BRICK as f64), held))
 }
 
 impl LightKernel<'_> {
     /// [`Self::owned_density8`] from the bricked copy, for owned lanes `m`.
+    /// The indices are formed in `f64` (exact: integers far below 2^53) and
+    /// converted once, cheaper than 32-bit multiplies.
     #[inline(always)]
     unsafe fn bricked_density8(&self, v: [__m512d; 3], m: __mmask8) -> (__m512d, __mmask8) {
         let axis = |a: usize| brick_axis(v[a], self.origin[a]);
-        let ((ix, fx), (iy, fy), (iz, fz)) = (axis(0), axis(1), axis(2));
-        let set = _mm256_set1_epi32;
-        let low = set(BRICK as i32 - 1);
-        let brick_of = |l: __m256i| _mm256_srli_epi32::<{ BRICK.trailing_zeros() as i32 }>(l);
-        let (nbx, nby) = (self.bricks[0] as i32, self.bricks[1] as i32);
-        let brick = _mm256_add_epi32(
-            brick_of(ix),
-            _mm256_mullo_epi32(
-                set(nbx),
-                _mm256_add_epi32(brick_of(iy), _mm256_mullo_epi32(set(nby), brick_of(iz))),
-            ),
-        );
+        let ((hx, fx), (hy, fy), (hz, fz)) = (axis(0), axis(1), axis(2));
+        let ((bx, lx), (by, ly), (bz, lz)) = (split_brick(hx), split_brick(hy), split_brick(hz));
+        let (nbx, nby) = (self.bricks[0] as f64, self.bricks[1] as f64);
+        let brick = _mm512_fmadd_pd(_mm512_fmadd_pd(bz, sp(nby), by), sp(nbx), bx);
         let mut full = m;
         if !self.empty.is_empty() {
             let e = _mm256_mmask_i32gather_epi32::<4>(
                 _mm256_setzero_si256(),
                 m,
-                brick,
+                _mm512_cvttpd_epi32(brick),
                 self.empty.as_ptr(),
             );
             full = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
         }
         const A: i32 = APRON as i32;
-        let local = _mm256_add_epi32(
-            _mm256_and_si256(ix, low),
-            _mm256_add_epi32(
-                _mm256_mullo_epi32(_mm256_and_si256(iy, low), set(A)),
-                _mm256_mullo_epi32(_mm256_and_si256(iz, low), set(A * A)),
-            ),
-        );
-        let base = _mm256_add_epi32(_mm256_mullo_epi32(brick, set(A * A * A)), local);
-        let at = |o: i32| _mm256_add_epi32(base, set(o));
-        let (i00, i10, i01, i11) = (at(0), at(A), at(A * A), at(A * A + A));
+        let a = A as f64;
+        let local = _mm512_fmadd_pd(lz, sp(a * a), _mm512_fmadd_pd(ly, sp(a), lx));
+        let base = _mm512_cvttpd_epi32(_mm512_fmadd_pd(brick, sp(a * a * a), local));
+        let at = |o: i32| _mm256_add_epi32(base, _mm256_set1_epi32(o));
+        let (i00, i10, i01, i11) = (base, at(A), at(A * A), at(A * A + A));
         if !self.bricked16.is_empty() {
             // Four gathers of u16 pairs (x, x + 1) as one 32-bit element,
             // and the density q/levels at the end.
