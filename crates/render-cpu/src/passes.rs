@@ -838,13 +838,6 @@ fn render_pass_on_worker(
     // Row y of the framelet holds its red, green, blue and alpha planes,
     // `rect.w` each, one after another.
     let mut acc = vec![0.0f64; 4 * rect.area()];
-    let exps: Vec<f64> = (0..rect.area())
-        .into_par_iter()
-        .map(|n| {
-            let (x, y) = (rect.x + n % rect.w.max(1), rect.y + n / rect.w.max(1));
-            plan.eye_exponent(plan.camera.ray_dir(&plan.basis, x, y))
-        })
-        .collect();
     // Each framelet row's rays, once for all slices.
     let ray_rows: Vec<RayRow> = (rect.y..rect.y + rect.h)
         .map(|y| {
@@ -854,6 +847,13 @@ fn render_pass_on_worker(
                 dx,
                 column: rect.x,
             }
+        })
+        .collect();
+    let exps: Vec<f64> = (0..rect.area())
+        .into_par_iter()
+        .map(|n| {
+            let (x, r) = (rect.x + n % rect.w.max(1), &ray_rows[n / rect.w.max(1)]);
+            plan.eye_exponent((r.d0 + x as f64 * r.dx).normalize())
         })
         .collect();
     let eye_h = plan.eye.dot(plan.h);
