@@ -571,16 +571,16 @@ pub(crate) unsafe fn eye_row(
             };
             let (s0, q0) = (floor(s_), floor(q));
             let (fs, fq) = (_mm512_sub_pd(s_, s0), _mm512_sub_pd(q, q0));
-            let clampi =
-                |x: __m512d| _mm512_cvttpd_epi32(_mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0)));
-            let (i0, i1) = (clampi(s0), clampi(_mm512_add_pd(s0, sp(1.0))));
-            let (j0, j1) = (clampi(q0), clampi(_mm512_add_pd(q0, sp(1.0))));
-            let rr = _mm256_set1_epi32(e.res as i32);
-            let tex = |ii: __m256i, jj: __m256i| {
+            let clamp = |x: __m512d| _mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0));
+            let (i0, i1) = (clamp(s0), clamp(_mm512_add_pd(s0, sp(1.0))));
+            // Rows j·R as integer-valued f64, exact (far below 2^53).
+            let row = |q: __m512d| _mm512_mul_pd(clamp(q), sp(e.res as f64));
+            let (j0, j1) = (row(q0), row(_mm512_add_pd(q0, sp(1.0))));
+            let tex = |ii: __m512d, jj: __m512d| {
                 _mm512_mask_i32gather_pd::<8>(
                     sp(0.0),
                     m,
-                    _mm256_add_epi32(ii, _mm256_mullo_epi32(rr, jj)),
+                    _mm512_cvttpd_epi32(_mm512_add_pd(ii, jj)),
                     e.light.as_ptr(),
                 )
             };
