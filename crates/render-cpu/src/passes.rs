@@ -405,34 +405,8 @@ impl<'a> Ctx<'a> {
     ) -> u64 {
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = &self.simd {
-            let k = self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0);
-            if k.fits() {
-                let plan = self.plan;
-                let e = crate::simd::EyeRow {
-                    k,
-                    rgb0: [&t.rgb0[0], &t.rgb0[1], &t.rgb0[2]],
-                    rgb_slope: [&t.rgb_slope[0], &t.rgb_slope[1], &t.rgb_slope[2]],
-                    eye: plan.eye,
-                    scale: self.scale,
-                    offset: self.offset,
-                    h: plan.h,
-                    plane: c - eye_h,
-                    ray,
-                    stop: self.eye_stop,
-                    ka: self.shading.ambient,
-                    kd: self.shading.diffuse,
-                    front_to_back: plan.front_to_back,
-                    light: &light.t,
-                    res: light.res,
-                    e_x: plan.light.e_x,
-                    e_y: plan.light.e_y,
-                    half_width: plan.light.a,
-                };
-                if self.level == Simd::Avx512 && e.k.fits512() {
-                    // SAFETY: the CPU has AVX-512 F and VL (`level` says
-                    // so), and the indices fit (checked just above).
-                    return unsafe { crate::simd512::eye_row(&e, &t.fine, px, x0, x1) };
-                }
+            let e = self.eye_kernel(t, ray, c, eye_h, light);
+            if e.k.fits() {
                 let mut tail = |p: &mut Pixels<'_>, a: usize, b: usize| {
                     // SAFETY: the CPU has AVX2 and FMA (checked at run time).
                     unsafe { self.eye_row_avx2(p, ray, a, b, c, eye_h, light) }
@@ -448,6 +422,51 @@ impl<'a> Ctx<'a> {
             return unsafe { self.eye_row_avx2(px, ray, x0, x1, c, eye_h, light) };
         }
         self.eye_row_body(px, ray, x0, x1, c, eye_h, light)
+    }
+
+    /// A block of slices drawn into one row of the eye pass, in order:
+    /// slice `j` is plane `list[j].0` over pixels `list[j].1..=list[j].2`
+    /// of `px` (none where the first is larger), with light buffer
+    /// `light(j)`. Returns the samples evaluated.
+    fn eye_block<'l>(
+        &self,
+        px: &mut Pixels<'_>,
+        ray: RayRow,
+        list: &[(f64, usize, usize)],
+        light: impl Fn(usize) -> &'l LightBuffer,
+        eye_h: f64,
+    ) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(t) = self.simd.as_ref().filter(|_| self.level == Simd::Avx512) {
+            let e = self.eye_kernel(t, ray, list.first().map_or(0.0, |l| l.0), eye_h, light(0));
+            if e.k.fits512() && list.len() <= MAX_BLOCK {
+                let mut slices = [crate::simd512::BlockSlice {
+                    plane: 0.0,
+                    light: &[],
+                    x0: 1,
+                    x1: 0,
+                }; MAX_BLOCK];
+                for (j, &(c, x0, x1)) in list.iter().enumerate() {
+                    slices[j] = crate::simd512::BlockSlice {
+                        plane: c - eye_h,
+                        light: &light(j).t,
+                        x0,
+                        x1,
+                    };
+                }
+                // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
+                // the indices fit and the block is no longer than the
+                // kernel takes (both checked just above).
+                return unsafe {
+                    crate::simd512::eye_block(&e, &t.fine, px, &slices[..list.len()])
+                };
+            }
+        }
+        list.iter()
+            .enumerate()
+            .filter(|(_, l)| l.1 <= l.2)
+            .map(|(j, &(c, x0, x1))| self.eye_row(px, ray, x0, x1, c, eye_h, light(j)))
+            .sum()
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -532,6 +551,39 @@ impl<'a> Ctx<'a> {
             };
         }
         n
+    }
+
+    /// The eye kernels' view of this context for one row and slice.
+    #[cfg(target_arch = "x86_64")]
+    fn eye_kernel<'t>(
+        &'t self,
+        t: &'t SimdTables,
+        ray: RayRow,
+        c: f64,
+        eye_h: f64,
+        light: &'t LightBuffer,
+    ) -> crate::simd::EyeRow<'t> {
+        let plan = self.plan;
+        crate::simd::EyeRow {
+            k: self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0),
+            rgb0: [&t.rgb0[0], &t.rgb0[1], &t.rgb0[2]],
+            rgb_slope: [&t.rgb_slope[0], &t.rgb_slope[1], &t.rgb_slope[2]],
+            eye: plan.eye,
+            scale: self.scale,
+            offset: self.offset,
+            h: plan.h,
+            plane: c - eye_h,
+            ray,
+            stop: self.eye_stop,
+            ka: self.shading.ambient,
+            kd: self.shading.diffuse,
+            front_to_back: plan.front_to_back,
+            light: &light.t,
+            res: light.res,
+            e_x: plan.light.e_x,
+            e_y: plan.light.e_y,
+            half_width: plan.light.a,
+        }
     }
 
     /// The AVX2 kernels' view of this context.
@@ -715,14 +767,25 @@ impl<'a> Ctx<'a> {
     }
 }
 
-/// Per light-buffer row, the texels the last double-buffered light update
-/// wrote (`None`: none), and the rows it covered (`y0 > y1`: none).
+/// Per light-buffer row, the texels where a buffer of the ring may differ
+/// from the newest light buffer (`None`: none), and the rows that holds
+/// (`y0 > y1`: none). [`Ctx::light_slice`] leaves in it the texels the
+/// update wrote.
+#[derive(Clone)]
 struct Touched {
     cols: Vec<Option<(usize, usize)>>,
     rows: (usize, usize),
 }
 
 impl Touched {
+    /// No texel.
+    fn none(res: usize) -> Touched {
+        Touched {
+            cols: vec![None; res],
+            rows: (1, 0),
+        }
+    }
+
     /// Every texel: after a blur every texel may have changed.
     fn all(res: usize) -> Touched {
         Touched {
@@ -730,6 +793,41 @@ impl Touched {
             rows: (0, res - 1),
         }
     }
+
+    /// Grows each row's columns to cover `other`'s too.
+    fn add(&mut self, other: &Touched) {
+        let (y0, y1) = other.rows;
+        if y0 > y1 {
+            return;
+        }
+        for (mine, theirs) in self.cols[y0..=y1].iter_mut().zip(&other.cols[y0..=y1]) {
+            *mine = match (*mine, *theirs) {
+                (Some(p), Some(q)) => Some((p.0.min(q.0), p.1.max(q.1))),
+                (p, q) => p.or(q),
+            };
+        }
+        self.rows = if self.rows.0 > self.rows.1 {
+            (y0, y1)
+        } else {
+            (self.rows.0.min(y0), self.rows.1.max(y1))
+        };
+    }
+}
+
+/// Most slices in one block of the render pass.
+pub(crate) const MAX_BLOCK: usize = 8;
+
+/// Slices per block of the render pass: the eye pass draws a block's
+/// slices in one visit of each row, while the light updates of the next
+/// block run beside it, so the light buffers of two blocks are held. Up to
+/// [`MAX_BLOCK`] where those fit in 64 MiB, down to 1.
+fn block_size(res: usize) -> usize {
+    let bytes = 8 * res * res;
+    let mut b = MAX_BLOCK;
+    while b > 1 && 2 * b * bytes > 64 << 20 {
+        b /= 2;
+    }
+    b
 }
 
 /// Pass 1: the light transmittance of the region alone, starting from full
@@ -826,7 +924,7 @@ fn render_pass_on_worker(
     tf: &tvr_transfer::TransferFunction,
     region: &Region,
     shading: Shading,
-    mut light: LightBuffer,
+    light: LightBuffer,
     opts: Options,
 ) -> (Framelet, PassStats) {
     let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
@@ -858,48 +956,126 @@ fn render_pass_on_worker(
         .collect();
     let eye_h = plan.eye.dot(plan.h);
     let spans = ctx.eye_spans();
-    // The light update of slice k runs beside its eye pass, from `light`
-    // (T_k, which the eye pass reads) into `next`: one fork-join a slice.
-    let mut next = light.clone();
-    let mut touched = Touched {
-        cols: vec![None; light.res],
-        rows: (1, 0),
-    };
     let slices = region.slice_range(plan.slices);
-    for k in slices.clone() {
-        let c = plan.plane(k);
-        let poly = ctx.polygon(c);
-        if poly.is_empty() || rect.area() == 0 {
-            continue;
-        }
-        // The region's last light update would feed none of its slices (the
-        // light-only pass serves later regions), and without k_d nothing
-        // reads the light buffer.
-        let lit = k + 1 < slices.end && shading.diffuse > 0.0;
-        let (w, h) = (plan.camera.width, plan.camera.height);
-        let b = match project(plan, &poly) {
-            Some(px) => bounds_of(px.into_iter(), w, h),
-            None => Some(Bounds {
-                x0: 0,
-                x1: w - 1,
-                y0: 0,
-                y1: h - 1,
-            }),
+    if rect.area() == 0 || slices.is_empty() {
+        let samples = ctx.samples.load(Ordering::Relaxed);
+        return (
+            Framelet {
+                rect,
+                pixels: Vec::new(),
+            },
+            PassStats { samples },
+        );
+    }
+    // The light buffers T_j in a ring, T_j in slot (j − first) mod n; each
+    // slot starts as T_first. The light update of slice k writes T_{k+1}
+    // from T_k. The eye pass draws a block of slices [k0, k1) with
+    // T_{k0}..T_{k1−1}, while the updates of slices k1 − 1 onward write the
+    // next block's buffers into the other half of the ring.
+    let block = block_size(light.res);
+    let n = 2 * block;
+    let first = slices.start;
+    let slot = |j: usize| (j - first) % n;
+    let mut ring: Vec<LightBuffer> = vec![light; n];
+    let mut stale: Vec<Touched> = vec![Touched::none(ring[0].res); n];
+    // Light updates from slice k on, at most `count`. The region's last
+    // light update would feed none of its slices (the light-only pass
+    // serves later regions), and without k_d nothing reads the light buffer.
+    let lights = |k: usize, count: usize| {
+        let end = if shading.diffuse > 0.0 {
+            (k + count).min(slices.end - 1).max(k)
+        } else {
+            k
         };
+        k..end
+    };
+    // Light updates of slices `ks` in order: each from the buffer the one
+    // before wrote (the first from `src`) into the next of `outs`.
+    let update = |ks: std::ops::Range<usize>,
+                  src: &LightBuffer,
+                  outs: &mut [LightBuffer],
+                  stale: &mut [Touched]| {
+        for (i, k) in ks.enumerate() {
+            let (done, rest) = outs.split_at_mut(i);
+            let from = if i == 0 { src } else { &done[i - 1] };
+            let d = slot(k + 1);
+            let c = plan.plane(k);
+            let poly = ctx.polygon(c);
+            ctx.light_slice(&mut rest[0], Some((from, &mut stale[d])), k, c, &poly);
+            // Every other buffer now differs from T_{k+1} where it wrote.
+            let wrote = if shading.scattering > 0.0 {
+                Touched::all(src.res)
+            } else {
+                std::mem::replace(&mut stale[d], Touched::none(src.res))
+            };
+            for (j, st) in stale.iter_mut().enumerate() {
+                if j != d {
+                    st.add(&wrote);
+                }
+            }
+        }
+    };
+    // Takes the slots of T_{j0}..T_{j1−1} out of the ring.
+    let take = |ring: &mut [LightBuffer], js: std::ops::Range<usize>| -> Vec<LightBuffer> {
+        js.map(|j| {
+            let res = ring[slot(j)].res;
+            std::mem::replace(&mut ring[slot(j)], LightBuffer { res, t: Vec::new() })
+        })
+        .collect()
+    };
+    // The first block's buffers before it.
+    let pro = lights(first, block - 1);
+    let mut outs = take(&mut ring, pro.start + 1..pro.end + 1);
+    update(pro.clone(), &ring[slot(first)], &mut outs, &mut stale);
+    for (i, b) in outs.into_iter().enumerate() {
+        ring[slot(pro.start + 1 + i)] = b;
+    }
+    let (w, h) = (plan.camera.width, plan.camera.height);
+    for k0 in slices.clone().step_by(block) {
+        let k1 = (k0 + block).min(slices.end);
+        // Each slice of the block: plane, and the framelet's pixels its
+        // polygon covers.
+        let parts: Vec<(f64, Option<Bounds>)> = (k0..k1)
+            .map(|k| {
+                let c = plan.plane(k);
+                let poly = ctx.polygon(c);
+                if poly.is_empty() {
+                    return (c, None);
+                }
+                let b = match project(plan, &poly) {
+                    Some(px) => bounds_of(px.into_iter(), w, h),
+                    None => Some(Bounds {
+                        x0: 0,
+                        x1: w - 1,
+                        y0: 0,
+                        y1: h - 1,
+                    }),
+                };
+                // Clip to the framelet.
+                let b = b.and_then(|b| {
+                    let b = Bounds {
+                        x0: b.x0.max(rect.x),
+                        x1: b.x1.min(rect.x + rect.w - 1),
+                        y0: b.y0.max(rect.y),
+                        y1: b.y1.min(rect.y + rect.h - 1),
+                    };
+                    (b.x0 <= b.x1 && b.y0 <= b.y1).then_some(b)
+                });
+                (c, b)
+            })
+            .collect();
+        // The next block's light updates, beside this block's eye pass.
+        let next = lights(k1 - 1, block);
+        let mut outs = take(&mut ring, next.start + 1..next.end + 1);
+        let ring_ref = &ring;
         let mut eye = || {
-            let Some(b) = b else {
+            let y0 = parts.iter().filter_map(|p| p.1.map(|b| b.y0)).min();
+            let y1 = parts.iter().filter_map(|p| p.1.map(|b| b.y1)).max();
+            let (Some(y0), Some(y1)) = (y0, y1) else {
                 return;
             };
-            // Clip to the framelet.
-            let x0 = b.x0.max(rect.x);
-            let x1 = b.x1.min(rect.x + rect.w - 1);
-            let y0 = b.y0.max(rect.y);
-            let y1 = b.y1.min(rect.y + rect.h - 1);
-            if x0 > x1 || y0 > y1 {
-                return;
-            }
-            let lt = &light;
             let sp = &spans;
+            let parts = &parts;
             let rows = &mut acc[4 * (y0 - rect.y) * rect.w..4 * (y1 - rect.y + 1) * rect.w];
             let count: u64 = rows
                 .par_chunks_mut(4 * rect.w)
@@ -907,14 +1083,24 @@ fn render_pass_on_worker(
                 .enumerate()
                 .map(|(dy, row)| {
                     let y = y0 + dy;
-                    let (sx0, sx1) = match sp {
-                        None => (x0, x1),
-                        Some(s) => match s.get(y, k) {
-                            None => return 0,
-                            Some((a, z)) => (a.max(x0), z.min(x1)),
-                        },
-                    };
-                    if sx0 > sx1 {
+                    let mut list = [(0.0, 1, 0); MAX_BLOCK];
+                    for (j, &(c, b)) in parts.iter().enumerate() {
+                        let Some(b) = b.filter(|b| b.y0 <= y && y <= b.y1) else {
+                            continue;
+                        };
+                        let (a, z) = match sp {
+                            None => (b.x0, b.x1),
+                            Some(s) => match s.get(y, k0 + j) {
+                                None => continue,
+                                Some((a, z)) => (a.max(b.x0), z.min(b.x1)),
+                            },
+                        };
+                        if a <= z {
+                            list[j] = (c, a - rect.x, z - rect.x);
+                        }
+                    }
+                    let list = &list[..parts.len()];
+                    if list.iter().all(|l| l.1 > l.2) {
                         return 0;
                     }
                     let (red, rest) = row.split_at_mut(rect.w);
@@ -928,30 +1114,26 @@ fn render_pass_on_worker(
                         alpha,
                         exps: &exps[base..base + rect.w],
                     };
-                    ctx.eye_row(
+                    ctx.eye_block(
                         &mut px,
                         ray_rows[y - rect.y],
-                        sx0 - rect.x,
-                        sx1 - rect.x,
-                        c,
+                        list,
+                        |j| &ring_ref[slot(k0 + j)],
                         eye_h,
-                        lt,
                     )
                 })
                 .sum();
             ctx.samples.fetch_add(count, Ordering::Relaxed);
         };
-        if lit {
-            rayon::join(eye, || {
-                ctx.light_slice(&mut next, Some((&light, &mut touched)), k, c, &poly)
-            });
-            std::mem::swap(&mut light, &mut next);
-            if shading.scattering > 0.0 {
-                // The blur changed every texel of the buffer just swapped in.
-                touched = Touched::all(light.res);
-            }
-        } else {
+        if next.is_empty() {
             eye();
+        } else {
+            let src = &ring[slot(next.start)];
+            let st = &mut stale;
+            rayon::join(eye, || update(next.clone(), src, &mut outs, st));
+        }
+        for (i, b) in outs.into_iter().enumerate() {
+            ring[slot(next.start + 1 + i)] = b;
         }
     }
     let pixels = (0..rect.area())

@@ -14,7 +14,7 @@ use std::mem::MaybeUninit;
 
 use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
-use crate::passes::{Pixels, EXP_SERIES, LOG_SERIES};
+use crate::passes::{Pixels, EXP_SERIES, LOG_SERIES, MAX_BLOCK};
 use crate::simd::{EyeRow, LightKernel};
 
 #[inline(always)]
@@ -472,20 +472,53 @@ pub(crate) unsafe fn light_row(
     n
 }
 
-/// Draws a slice plane into pixels `x0..=x1` of an eye-buffer row, eight
-/// pixels a step, as the scalar loop does. Returns samples evaluated.
+/// One slice of a block drawn by [`eye_block`]: its plane's `c − eye·h`,
+/// its light buffer `T_k` and the pixels of the row it covers (`x0 > x1`:
+/// none).
+#[derive(Clone, Copy)]
+pub(crate) struct BlockSlice<'a> {
+    pub plane: f64,
+    pub light: &'a [f64],
+    pub x0: usize,
+    pub x1: usize,
+}
+
+/// Pixels one step of [`eye_block`] takes over all its slices.
+const BLOCK_CHUNK: usize = 64;
+
+/// Lanes of the eight pixels from `i` that lie in `x0..=x1`.
+#[inline(always)]
+fn span_lanes(i: usize, x0: usize, x1: usize) -> __mmask8 {
+    if x0 > x1 || x1 < i || x0 > i + 7 {
+        return 0;
+    }
+    let lo = x0.saturating_sub(i);
+    let hi = (x1 - i).min(7);
+    (((1u32 << (hi + 1)) - 1) & !((1u32 << lo) - 1)) as __mmask8
+}
+
+/// Draws slice planes into an eye-buffer row, eight pixels a step, each
+/// pixel taking the slices in order as the scalar loop does (same
+/// arithmetic, up to rounding). Several slices in one go keep a pixel's
+/// colour in registers from slice to slice and read the voxels they share
+/// once while they are in cache. Returns the samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX-512 F and VL, and `e.k.fits512()`.
+/// The CPU must have AVX-512 F and VL, `e.k.fits512()`, at most
+/// [`MAX_BLOCK`] slices, each light buffer `e.res²` texels.
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-pub(crate) unsafe fn eye_row(
+pub(crate) unsafe fn eye_block(
     e: &EyeRow<'_>,
     f: &Fine,
     px: &mut Pixels<'_>,
-    x0: usize,
-    x1: usize,
+    slices: &[BlockSlice<'_>],
 ) -> u64 {
-    assert!(px.fits(x0, x1));
+    let live = || slices.iter().filter(|s| s.x0 <= s.x1);
+    let (Some(x0), Some(x1)) = (live().map(|s| s.x0).min(), live().map(|s| s.x1).max()) else {
+        return 0;
+    };
+    assert!(px.fits(x0, x1) && slices.len() <= MAX_BLOCK);
+    assert!(slices.iter().all(|s| s.light.len() == e.res * e.res));
     let k = &e.k;
     let mut n = 0u64;
     let r1 = e.res as f64 - 1.0;
@@ -507,117 +540,144 @@ pub(crate) unsafe fn eye_row(
         )
     };
     let (tx, ty) = (texel(e.e_x), texel(e.e_y));
-    let mut dens = [MaybeUninit::<__m512d>::uninit(); CHUNK / 8];
-    let mut ts = [MaybeUninit::<__m512d>::uninit(); CHUNK / 8];
-    let mut masks = [0 as __mmask8; CHUNK / 8];
+    const G: usize = BLOCK_CHUNK / 8;
+    let mut dens = [[MaybeUninit::<__m512d>::uninit(); MAX_BLOCK]; G];
+    let mut ts = [[MaybeUninit::<__m512d>::uninit(); MAX_BLOCK]; G];
+    let mut masks = [[0 as __mmask8; MAX_BLOCK]; G];
     let mut c0 = x0;
     while c0 <= x1 {
-        let c1 = x1.min(c0 + CHUNK - 1);
+        let c1 = x1.min(c0 + BLOCK_CHUNK - 1);
         let groups = (c1 + 1 - c0).div_ceil(8);
-        // Densities (and ray parameters) of every pixel first.
+        // Densities (and ray parameters) of every pixel and slice first.
         for g in 0..groups {
             let i = c0 + 8 * g;
             let lanes = first(c1 + 1 - i);
-            masks[g] = 0;
+            masks[g] = [0; MAX_BLOCK];
             let acc = _mm512_maskz_loadu_pd(lanes, px.alpha.as_ptr().add(i));
-            let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, acc, sp(e.stop));
-            let x = iota(i + e.ray.column);
-            let t = _mm512_mul_pd(sp(e.plane), recip(_mm512_fmadd_pd(x, sp(hx), sp(h0))));
-            let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, t, sp(0.0));
-            let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
-            if m == 0 {
+            // Pixels done before the block; those done within it are
+            // stopped in the second stage.
+            let lanes = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, acc, sp(e.stop));
+            if lanes == 0 {
                 continue;
             }
-            let at = |a: f64, b: f64, c: f64| {
-                _mm512_fmadd_pd(t, _mm512_fmadd_pd(x, sp(c), sp(b)), sp(a))
-            };
-            let v = [
-                at(v0.x, vd0.x, vdx.x),
-                at(v0.y, vd0.y, vdx.y),
-                at(v0.z, vd0.z, vdx.z),
+            let x = iota(i + e.ray.column);
+            let inv_dh = recip(_mm512_fmadd_pd(x, sp(hx), sp(h0)));
+            let along = |b: f64, c: f64| _mm512_fmadd_pd(x, sp(c), sp(b));
+            let dv = [
+                along(vd0.x, vdx.x),
+                along(vd0.y, vdx.y),
+                along(vd0.z, vdx.z),
             ];
-            let (d, m) = k.owned_density8(v, m);
-            n += m.count_ones() as u64;
-            dens[g].write(d);
-            ts[g].write(t);
-            masks[g] = m;
+            for (j, sl) in slices.iter().enumerate() {
+                let m = lanes & span_lanes(i, sl.x0, sl.x1);
+                if m == 0 {
+                    continue;
+                }
+                let t = _mm512_mul_pd(sp(sl.plane), inv_dh);
+                let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, t, sp(0.0));
+                let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
+                if m == 0 {
+                    continue;
+                }
+                let v = [
+                    _mm512_fmadd_pd(t, dv[0], sp(v0.x)),
+                    _mm512_fmadd_pd(t, dv[1], sp(v0.y)),
+                    _mm512_fmadd_pd(t, dv[2], sp(v0.z)),
+                ];
+                let (d, m) = k.owned_density8(v, m);
+                n += m.count_ones() as u64;
+                dens[g][j].write(d);
+                ts[g][j].write(t);
+                masks[g][j] = m;
+            }
         }
         for g in 0..groups {
-            let m = masks[g];
-            if m == 0 {
-                continue;
-            }
-            // SAFETY: written in the first loop wherever the mask is set.
-            let d = dens[g].assume_init();
-            let s = segment8(f, d, m);
-            let a = channel8(f, 3, s, d, m);
-            let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, a, sp(0.0));
-            if m == 0 {
+            if masks[g].iter().all(|&m| m == 0) {
                 continue;
             }
             let at = c0 + 8 * g;
-            // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-            let exps = _mm512_maskz_loadu_pd(m, px.exps.as_ptr().add(at));
-            let alpha = _mm512_sub_pd(sp(1.0), transmit8(a, exps));
-            // T_k by a bilinear lookup, indices clamped to [0, R − 1].
-            let t = ts[g].assume_init();
+            let lanes = first(c1 + 1 - at);
             let x = iota(at + e.ray.column);
-            let coord = |(a, b, c): (f64, f64, f64)| {
-                _mm512_fmadd_pd(t, _mm512_fmadd_pd(x, sp(c), sp(b)), sp(a))
-            };
-            let (s_, q) = (coord(tx), coord(ty));
-            let floor = |x: __m512d| {
-                _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(x)
-            };
-            let (s0, q0) = (floor(s_), floor(q));
-            let (fs, fq) = (_mm512_sub_pd(s_, s0), _mm512_sub_pd(q, q0));
-            let clamp = |x: __m512d| _mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0));
-            let (i0, i1) = (clamp(s0), clamp(_mm512_add_pd(s0, sp(1.0))));
-            // Rows j·R as integer-valued f64, exact (far below 2^53).
-            let row = |q: __m512d| _mm512_mul_pd(clamp(q), sp(e.res as f64));
-            let (j0, j1) = (row(q0), row(_mm512_add_pd(q0, sp(1.0))));
-            let tex = |ii: __m512d, jj: __m512d| {
-                _mm512_mask_i32gather_pd::<8>(
-                    sp(0.0),
-                    m,
-                    _mm512_cvttpd_epi32(_mm512_add_pd(ii, jj)),
-                    e.light.as_ptr(),
-                )
-            };
-            let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
-            let la = _mm512_fmadd_pd(fs, _mm512_sub_pd(t10, t00), t00);
-            let lb = _mm512_fmadd_pd(fs, _mm512_sub_pd(t11, t01), t01);
-            let tk = _mm512_fmadd_pd(fq, _mm512_sub_pd(lb, la), la);
-            // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
-            let wgt = _mm512_mul_pd(alpha, _mm512_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
-            let aptr = px.alpha.as_mut_ptr().add(at);
-            let acc = _mm512_maskz_loadu_pd(m, aptr);
-            let tr = if e.front_to_back {
-                _mm512_sub_pd(sp(1.0), acc)
-            } else {
-                _mm512_sub_pd(sp(1.0), alpha)
-            };
+            let exps = _mm512_maskz_loadu_pd(lanes, px.exps.as_ptr().add(at));
             let planes = [
                 px.red.as_mut_ptr().add(at),
                 px.green.as_mut_ptr().add(at),
                 px.blue.as_mut_ptr().add(at),
+                px.alpha.as_mut_ptr().add(at),
             ];
-            for (c, &ptr) in planes.iter().enumerate() {
-                let src = _mm512_mul_pd(wgt, channel8(f, c, s, d, m));
-                let dst = _mm512_maskz_loadu_pd(m, ptr);
-                let out = if e.front_to_back {
-                    _mm512_fmadd_pd(tr, src, dst)
-                } else {
-                    _mm512_fmadd_pd(tr, dst, src)
+            // The pixels' colour and alpha stay in registers over the slices.
+            let mut acc = planes.map(|p| _mm512_maskz_loadu_pd(lanes, p));
+            for (j, sl) in slices.iter().enumerate() {
+                let m = masks[g][j];
+                if m == 0 {
+                    continue;
+                }
+                // Stopped by an earlier slice of the block?
+                let m = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, acc[3], sp(e.stop));
+                // SAFETY: written in the first loop wherever the mask is set.
+                let d = dens[g][j].assume_init();
+                let s = segment8(f, d, m);
+                let a = channel8(f, 3, s, d, m);
+                let m = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, a, sp(0.0));
+                if m == 0 {
+                    continue;
+                }
+                // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+                let alpha = _mm512_sub_pd(sp(1.0), transmit8(a, exps));
+                // T_k by a bilinear lookup, indices clamped to [0, R − 1].
+                let t = ts[g][j].assume_init();
+                let coord = |(a, b, c): (f64, f64, f64)| {
+                    _mm512_fmadd_pd(t, _mm512_fmadd_pd(x, sp(c), sp(b)), sp(a))
                 };
-                _mm512_mask_storeu_pd(ptr, m, out);
+                let (s_, q) = (coord(tx), coord(ty));
+                let floor = |x: __m512d| {
+                    _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(x)
+                };
+                let (s0, q0) = (floor(s_), floor(q));
+                let (fs, fq) = (_mm512_sub_pd(s_, s0), _mm512_sub_pd(q, q0));
+                let clamp = |x: __m512d| _mm512_max_pd(_mm512_min_pd(x, sp(r1)), sp(0.0));
+                let (i0, i1) = (clamp(s0), clamp(_mm512_add_pd(s0, sp(1.0))));
+                // Rows j·R as integer-valued f64, exact (far below 2^53).
+                let row = |q: __m512d| _mm512_mul_pd(clamp(q), sp(e.res as f64));
+                let (j0, j1) = (row(q0), row(_mm512_add_pd(q0, sp(1.0))));
+                let tex = |ii: __m512d, jj: __m512d| {
+                    _mm512_mask_i32gather_pd::<8>(
+                        sp(0.0),
+                        m,
+                        _mm512_cvttpd_epi32(_mm512_add_pd(ii, jj)),
+                        sl.light.as_ptr(),
+                    )
+                };
+                let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+                let la = _mm512_fmadd_pd(fs, _mm512_sub_pd(t10, t00), t00);
+                let lb = _mm512_fmadd_pd(fs, _mm512_sub_pd(t11, t01), t01);
+                let tk = _mm512_fmadd_pd(fq, _mm512_sub_pd(lb, la), la);
+                // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
+                let wgt = _mm512_mul_pd(alpha, _mm512_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
+                let tr = if e.front_to_back {
+                    _mm512_sub_pd(sp(1.0), acc[3])
+                } else {
+                    _mm512_sub_pd(sp(1.0), alpha)
+                };
+                for (c, dst) in acc.iter_mut().take(3).enumerate() {
+                    let src = _mm512_mul_pd(wgt, channel8(f, c, s, d, m));
+                    let out = if e.front_to_back {
+                        _mm512_fmadd_pd(tr, src, *dst)
+                    } else {
+                        _mm512_fmadd_pd(tr, *dst, src)
+                    };
+                    *dst = _mm512_mask_mov_pd(*dst, m, out);
+                }
+                let out = if e.front_to_back {
+                    _mm512_fmadd_pd(tr, alpha, acc[3])
+                } else {
+                    _mm512_fmadd_pd(tr, acc[3], alpha)
+                };
+                acc[3] = _mm512_mask_mov_pd(acc[3], m, out);
             }
-            let out = if e.front_to_back {
-                _mm512_fmadd_pd(tr, alpha, acc)
-            } else {
-                _mm512_fmadd_pd(tr, acc, alpha)
-            };
-            _mm512_mask_storeu_pd(aptr, m, out);
+            for (p, v) in planes.into_iter().zip(acc) {
+                _mm512_mask_storeu_pd(p, lanes, v);
+            }
         }
         c0 = c1 + 1;
     }

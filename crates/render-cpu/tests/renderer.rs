@@ -4,7 +4,7 @@
 use tvr_composite::Image;
 use tvr_render_cpu::{
     light_pass, reference, render_pass, Bricks, Field, LightBuffer, MinMax, Options, Region,
-    Shading, Simd,
+    Shading, Simd, EYE_EPSILON,
 };
 use tvr_scene::{Camera, DVec3, Light, LightDir};
 use tvr_slicing::Plan;
@@ -39,10 +39,23 @@ fn render_with(
     shading: Shading,
     opts: Options,
 ) -> Image {
+    render_with_levels(plan, vol, tf, shading, opts, 255.0)
+}
+
+/// [`render_with`] with the bricked copy in u16 where every density is
+/// `q/levels`.
+fn render_with_levels(
+    plan: &Plan,
+    vol: &Densities,
+    tf: &TransferFunction,
+    shading: Shading,
+    opts: Options,
+    levels: f64,
+) -> Image {
     // As the binary runs it: with the skipping grid and the bricked copy
     // (in u16 where the data are 8-bit values, see `quantised`).
     let minmax = MinMax::new(&Field::whole(vol));
-    let bricks = Bricks::new(&Field::whole(vol), Some(255.0));
+    let bricks = Bricks::new(&Field::whole(vol), Some(levels));
     let (f, _) = render_pass(
         plan,
         Field::whole(vol).with_minmax(&minmax).with_bricks(&bricks),
@@ -60,8 +73,13 @@ fn render_with(
 /// The densities as 8-bit data normalise to, `q/255`: the bricked copy
 /// then holds `q` as u16.
 fn quantised(vol: &mut Densities) {
+    quantised_to(vol, 255.0);
+}
+
+/// The densities rounded to multiples of `1/levels`.
+fn quantised_to(vol: &mut Densities, levels: f64) {
     for d in &mut vol.data {
-        *d = ((*d as f64 * 255.0).round() * (1.0 / 255.0)) as f32;
+        *d = ((*d as f64 * levels).round() * (1.0 / levels)) as f32;
     }
 }
 
@@ -661,18 +679,29 @@ fn simd_eye_pass_equals_the_scalar_one() {
             })
             .collect();
         let mut vol = Densities { dims, data };
+        // Half the cases in u16 bricks, as multiples of 1/256: exact in the
+        // f32 densities the plain loops read, so that the kernels'
+        // arithmetic is compared rather than the rounding of q/255 to f32
+        // (up to 3e-8 in a density, which steep curves magnify).
         if case % 4 >= 2 {
-            quantised(&mut vol);
+            quantised_to(&mut vol, 256.0);
         }
         // Every third case with more than 32 segments (the kernels' table
         // gathers instead of their in-register lookups).
         let most = if case % 3 == 2 { 14 } else { 5 };
+        // Every fourth case nearly opaque, so that pixels stop part-way
+        // through a block of slices.
+        let opaque = case % 4 == 1;
         let tf = TransferFunction {
             curves: [
                 random_curve_of(&mut rng, 1.0, most),
                 random_curve_of(&mut rng, 1.0, most),
                 random_curve_of(&mut rng, 1.0, most),
-                random_curve_of(&mut rng, 0.7, most),
+                if opaque {
+                    Curve::constant(0.9)
+                } else {
+                    random_curve_of(&mut rng, 0.7, most)
+                },
             ],
         };
         let camera = Camera {
@@ -698,19 +727,35 @@ fn simd_eye_pass_equals_the_scalar_one() {
             rng.int(8, 50),
         );
         let shading = Shading::from(&light);
-        let opts = |simd| Options {
-            simd,
-            ..Options::default()
-        };
-        let b = render_with(&plan, &vol, &tf, shading, opts(Simd::Scalar));
-        for level in vector_levels() {
-            let a = render_with(&plan, &vol, &tf, shading, opts(level));
-            let max = max_diff(&a, b.pixels.iter().map(|p| p.map(f64::from)));
-            assert!(max < 1e-6, "case {case}, {level:?}: max difference {max:e}");
-            assert!(
-                a.pixels.iter().any(|p| p[3] > 0.05),
-                "case {case}: nothing drawn"
-            );
+        // The same arithmetic without termination; with it, where rounding
+        // moves a pixel's alpha across the stopping threshold the two stop
+        // a slice apart, which changes the pixel by less than EYE_EPSILON.
+        for (terminate, bound) in [(false, 1e-6), (true, 1e-6 + EYE_EPSILON)] {
+            let opts = |simd| Options {
+                simd,
+                terminate,
+                ..Options::default()
+            };
+            let run = |o| render_with_levels(&plan, &vol, &tf, shading, o, 256.0);
+            let b = run(opts(Simd::Scalar));
+            for level in vector_levels() {
+                let a = run(opts(level));
+                let max = max_diff(&a, b.pixels.iter().map(|p| p.map(f64::from)));
+                assert!(
+                    max < bound,
+                    "case {case}, {level:?}, termination {terminate}: max difference {max:e}"
+                );
+                assert!(
+                    a.pixels.iter().any(|p| p[3] > 0.05),
+                    "case {case}: nothing drawn"
+                );
+                if opaque && terminate && plan.front_to_back {
+                    assert!(
+                        a.pixels.iter().any(|p| p[3] > 0.9999),
+                        "case {case}: no pixel reached the stopping threshold"
+                    );
+                }
+            }
         }
     }
 }
