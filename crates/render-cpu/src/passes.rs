@@ -672,35 +672,11 @@ impl<'a> Ctx<'a> {
         c: f64,
         poly: &[DVec3],
     ) {
-        let plan = self.plan;
-        let frame = &plan.light;
-        let r = frame.res;
-        let b = bounds_of(poly.iter().map(|&p| frame.coords(p)), r, r);
-        let exponent = plan.light_exponent();
-        // The light sample of texel (i, j) is q + l·(c − q·h)/(l·h), linear
-        // in q and so in (i, j): its voxel index is base_j + i·step_i.
-        let lh = plan.l_dot_h();
-        let along = |v: DVec3| v - plan.l * (v.dot(plan.h) / lh);
-        let step = frame.texel_size();
-        let q0 = frame.texel_centre(0, 0);
-        let origin = (along(q0) + plan.l * (c / lh)) * self.scale + self.offset;
-        let step_i = along(step * frame.e_x) * self.scale;
-        let step_j = along(step * frame.e_y) * self.scale;
-        // Slice k's texels in row j, if any.
-        let span = |j: usize| -> Option<(usize, usize)> {
-            let b = b?;
-            if j < b.y0 || j > b.y1 {
-                return None;
-            }
-            let (x0, x1) = match &self.light_spans {
-                None => (b.x0, b.x1),
-                Some(s) => {
-                    let (a, z) = s.get(j, k)?;
-                    (a.max(b.x0), z.min(b.x1))
-                }
-            };
-            (x0 <= x1).then_some((x0, x1))
-        };
+        let r = self.plan.light.res;
+        let g = self.light_geometry(k, c, poly);
+        let (b, exponent) = (g.bounds, self.plan.light_exponent());
+        let span = |j: usize| self.light_span(&g, j);
+        let (origin, step_i, step_j) = (g.origin, g.step_i, g.step_j);
         let update = |j: usize, row: &mut [f64]| match span(j) {
             None => 0,
             Some((x0, x1)) => {
@@ -754,11 +730,187 @@ impl<'a> Ctx<'a> {
         if self.shading.scattering > 0.0 {
             light.blur(scatter_sigma(
                 self.shading.scattering,
-                plan.spacing,
-                plan.l_dot_h(),
-                frame,
+                self.plan.spacing,
+                self.plan.l_dot_h(),
+                &self.plan.light,
             ));
         }
+    }
+
+    /// Where slice `k`'s light samples lie: the light sample of texel
+    /// (i, j) is q + l·(c − q·h)/(l·h), linear in q and so in (i, j), at
+    /// voxel index `origin + i·step_i + j·step_j`; and the texels its
+    /// polygon covers.
+    fn light_geometry(&self, k: usize, c: f64, poly: &[DVec3]) -> LightGeometry {
+        let plan = self.plan;
+        let frame = &plan.light;
+        let r = frame.res;
+        let lh = plan.l_dot_h();
+        let along = |v: DVec3| v - plan.l * (v.dot(plan.h) / lh);
+        let step = frame.texel_size();
+        let q0 = frame.texel_centre(0, 0);
+        LightGeometry {
+            k,
+            bounds: bounds_of(poly.iter().map(|&p| frame.coords(p)), r, r),
+            origin: (along(q0) + plan.l * (c / lh)) * self.scale + self.offset,
+            step_i: along(step * frame.e_x) * self.scale,
+            step_j: along(step * frame.e_y) * self.scale,
+        }
+    }
+
+    /// The texels of row `j` the light update of `g`'s slice visits.
+    fn light_span(&self, g: &LightGeometry, j: usize) -> Option<(usize, usize)> {
+        let b = g.bounds?;
+        if j < b.y0 || j > b.y1 {
+            return None;
+        }
+        let (x0, x1) = match &self.light_spans {
+            None => (b.x0, b.x1),
+            Some(s) => {
+                let (a, z) = s.get(j, g.k)?;
+                (a.max(b.x0), z.min(b.x1))
+            }
+        };
+        (x0 <= x1).then_some((x0, x1))
+    }
+
+    /// Whether the light updates may run a block of slices per row visit:
+    /// the AVX-512 kernels, and no blur between slices.
+    fn light_blocks(&self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(t) = &self.simd {
+            return self.level == Simd::Avx512
+                && self.shading.scattering == 0.0
+                && self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0).fits512();
+        }
+        false
+    }
+
+    /// The light updates of slices `ks` (at most [`MAX_BLOCK`], needs
+    /// [`Self::light_blocks`]) in one visit of each row: from `T_k` in
+    /// `src` into `outs` (`T_{k+1}`, …), over each row's texels the slices
+    /// visit or where an output may differ from `T_k` (`stale[j]` for
+    /// output `j`). Leaves in `stale` where each output now differs from
+    /// the last, and returns the texels written.
+    #[cfg(target_arch = "x86_64")]
+    fn light_block(
+        &self,
+        ks: std::ops::Range<usize>,
+        src: &LightBuffer,
+        outs: &mut [LightBuffer],
+        stale: &mut [&mut Touched],
+    ) -> Touched {
+        let r = src.res;
+        let mut wrote = Touched::none(r);
+        let Some(t) = &self.simd else {
+            return wrote;
+        };
+        let geos: Vec<LightGeometry> = ks
+            .clone()
+            .map(|k| {
+                let c = self.plan.plane(k);
+                self.light_geometry(k, c, &self.polygon(c))
+            })
+            .collect();
+        let Some(g0) = geos.first() else {
+            return wrote;
+        };
+        // Every slice's texels step alike along a row.
+        let kernel = self.kernel(t, DVec3::ZERO, g0.step_i, self.plan.light_exponent());
+        // Rows to visit: the slices' and the stale ones.
+        let mut rows = (usize::MAX, 0);
+        let mut grow = |y0: usize, y1: usize| {
+            if y0 <= y1 {
+                rows = (rows.0.min(y0), rows.1.max(y1));
+            }
+        };
+        for g in &geos {
+            if let Some(b) = g.bounds {
+                grow(b.y0, b.y1);
+            }
+        }
+        for st in stale.iter() {
+            grow(st.rows.0, st.rows.1);
+        }
+        if rows.0 > rows.1 {
+            return wrote;
+        }
+        let (y0, y1) = rows;
+        let stale_ref: Vec<&Touched> = stale.iter().map(|s| &**s).collect();
+        let ptrs = RowsMut(outs.iter_mut().map(|o| o.t.as_mut_ptr()).collect());
+        let ptrs = &ptrs;
+        let count: u64 = wrote.cols[y0..=y1]
+            .par_iter_mut()
+            .with_min_len(rows_per_task(y1 + 1 - y0))
+            .enumerate()
+            .map(|(dj, cols)| {
+                let j = y0 + dj;
+                let mut hull: Option<(usize, usize)> = None;
+                let mut add = |p: Option<(usize, usize)>| {
+                    if let Some(p) = p {
+                        hull = Some(hull.map_or(p, |h| (h.0.min(p.0), h.1.max(p.1))));
+                    }
+                };
+                let mut list = [crate::simd512::LightSlice {
+                    base: DVec3::ZERO,
+                    x0: 1,
+                    x1: 0,
+                }; MAX_BLOCK];
+                for (s, g) in geos.iter().enumerate() {
+                    let span = self.light_span(g, j);
+                    add(span);
+                    if let Some((x0, x1)) = span {
+                        list[s] = crate::simd512::LightSlice {
+                            base: g.origin + j as f64 * g.step_j,
+                            x0,
+                            x1,
+                        };
+                    }
+                }
+                for st in &stale_ref {
+                    if st.rows.0 <= j && j <= st.rows.1 {
+                        add(st.cols[j]);
+                    }
+                }
+                *cols = hull;
+                let Some((a, z)) = hull else {
+                    return 0;
+                };
+                // SAFETY: each task holds rows of its own, and every output
+                // buffer has `r` rows of `r` texels.
+                let mut out_rows: Vec<&mut [f64]> = ptrs
+                    .0
+                    .iter()
+                    .map(|&p| unsafe { std::slice::from_raw_parts_mut(p.add(j * r), r) })
+                    .collect();
+                // SAFETY: the CPU has AVX-512 F and VL and the indices fit
+                // (`light_blocks`), and the block is no longer than the
+                // kernel takes.
+                unsafe {
+                    crate::simd512::light_block(
+                        &kernel,
+                        &t.fine,
+                        &src.t[j * r..(j + 1) * r],
+                        &mut out_rows,
+                        a,
+                        z,
+                        &list[..geos.len()],
+                    )
+                }
+            })
+            .sum();
+        self.samples.fetch_add(count, Ordering::Relaxed);
+        wrote.rows = (y0, y1);
+        // Each output but the last may differ from the last where it wrote.
+        let last = stale.len() - 1;
+        for (i, st) in stale.iter_mut().enumerate() {
+            **st = if i == last {
+                Touched::none(r)
+            } else {
+                wrote.clone()
+            };
+        }
+        wrote
     }
 
     fn polygon(&self, c: f64) -> Vec<DVec3> {
@@ -766,6 +918,21 @@ impl<'a> Ctx<'a> {
         box_slice_polygon(lo, hi, self.plan.h, c)
     }
 }
+
+/// Slice `k`'s light samples (see [`Ctx::light_geometry`]).
+struct LightGeometry {
+    k: usize,
+    bounds: Option<Bounds>,
+    origin: DVec3,
+    step_i: DVec3,
+    step_j: DVec3,
+}
+
+/// The output buffers of a block of light updates, for tasks that each
+/// write rows of their own.
+struct RowsMut(Vec<*mut f64>);
+// SAFETY: the pointers are only turned into slices of distinct rows.
+unsafe impl Sync for RowsMut {}
 
 /// Per light-buffer row, the texels where a buffer of the ring may differ
 /// from the newest light buffer (`None`: none), and the rows that holds
@@ -995,6 +1162,26 @@ fn render_pass_on_worker(
                   src: &LightBuffer,
                   outs: &mut [LightBuffer],
                   stale: &mut [Touched]| {
+        #[cfg(target_arch = "x86_64")]
+        if !ks.is_empty() && ctx.light_blocks() {
+            // The outputs' stale texels in the order of the outputs, and
+            // every other buffer's.
+            let outs_at: Vec<usize> = ks.clone().map(|k| slot(k + 1)).collect();
+            let mut mine: Vec<Option<&mut Touched>> = (0..outs_at.len()).map(|_| None).collect();
+            let mut others = Vec::new();
+            for (i, st) in stale.iter_mut().enumerate() {
+                match outs_at.iter().position(|&o| o == i) {
+                    Some(p) => mine[p] = Some(st),
+                    None => others.push(st),
+                }
+            }
+            let mut mine: Vec<&mut Touched> = mine.into_iter().flatten().collect();
+            let wrote = ctx.light_block(ks, src, outs, &mut mine);
+            for st in others {
+                st.add(&wrote);
+            }
+            return;
+        }
         for (i, k) in ks.enumerate() {
             let (done, rest) = outs.split_at_mut(i);
             let from = if i == 0 { src } else { &done[i - 1] };

@@ -472,6 +472,101 @@ pub(crate) unsafe fn light_row(
     n
 }
 
+/// One slice of a block of light updates ([`light_block`]): texel `i`'s
+/// sample at voxel index `base + i·step`, for texels `x0..=x1` (`x0 > x1`:
+/// none).
+#[derive(Clone, Copy)]
+pub(crate) struct LightSlice {
+    pub base: tvr_scene::DVec3,
+    pub x0: usize,
+    pub x1: usize,
+}
+
+/// Light updates of a block of slices over texels `a..=z` of one row,
+/// eight texels a step, each texel taking the slices in order as
+/// [`light_row`] does: from `T_k` in `src`, `T_{k+s+1}` is written into
+/// `outs[s]` over all of `a..=z` (copied where slice `s` leaves a texel
+/// alone). The transmittance stays in registers from slice to slice, and
+/// the voxels the slices share are read while cached. Returns the samples
+/// evaluated.
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL, and `k.fits512()`.
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+pub(crate) unsafe fn light_block(
+    k: &LightKernel<'_>,
+    f: &Fine,
+    src: &[f64],
+    outs: &mut [&mut [f64]],
+    a: usize,
+    z: usize,
+    slices: &[LightSlice],
+) -> u64 {
+    assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
+    assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
+    let (step, e) = (k.step, sp(k.exponent));
+    let mut n = 0u64;
+    const G: usize = BLOCK_CHUNK / 8;
+    let mut dens = [[MaybeUninit::<__m512d>::uninit(); MAX_BLOCK]; G];
+    let mut masks = [[0 as __mmask8; MAX_BLOCK]; G];
+    let mut c0 = a;
+    while c0 <= z {
+        let c1 = z.min(c0 + BLOCK_CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(8);
+        for g in 0..groups {
+            let i = c0 + 8 * g;
+            let lanes = first(c1 + 1 - i);
+            masks[g] = [0; MAX_BLOCK];
+            // Texels stopped before the block; those stopped within it
+            // are left alone in the second stage.
+            let t = _mm512_maskz_loadu_pd(lanes, src.as_ptr().add(i));
+            let lanes = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
+            if lanes == 0 {
+                continue;
+            }
+            let iv = iota(i);
+            for (j, sl) in slices.iter().enumerate() {
+                let m = lanes & span_lanes(i, sl.x0, sl.x1);
+                if m == 0 {
+                    continue;
+                }
+                let v = [
+                    _mm512_fmadd_pd(iv, sp(step.x), sp(sl.base.x)),
+                    _mm512_fmadd_pd(iv, sp(step.y), sp(sl.base.y)),
+                    _mm512_fmadd_pd(iv, sp(step.z), sp(sl.base.z)),
+                ];
+                let (d, m) = k.owned_density8(v, m);
+                n += m.count_ones() as u64;
+                dens[g][j].write(d);
+                masks[g][j] = m;
+            }
+        }
+        for g in 0..groups {
+            let i = c0 + 8 * g;
+            let lanes = first(c1 + 1 - i);
+            let mut t = _mm512_maskz_loadu_pd(lanes, src.as_ptr().add(i));
+            for (j, out) in outs.iter_mut().enumerate() {
+                let m = masks[g][j];
+                if m != 0 {
+                    let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(m, t, sp(k.stop));
+                    // SAFETY: written in the first loop wherever the mask is set.
+                    let d = dens[g][j].assume_init();
+                    let s = segment8(f, d, m);
+                    let alpha = channel8(f, 3, s, d, m);
+                    let opaque = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+                    if opaque != 0 {
+                        // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                        t = _mm512_mask_mul_pd(t, opaque, t, transmit8(alpha, e));
+                    }
+                }
+                _mm512_mask_storeu_pd(out.as_mut_ptr().add(i), lanes, t);
+            }
+        }
+        c0 = c1 + 1;
+    }
+    n
+}
+
 /// One slice of a block drawn by [`eye_block`]: its plane's `c − eye·h`,
 /// its light buffer `T_k` and the pixels of the row it covers (`x0 > x1`:
 /// none).
