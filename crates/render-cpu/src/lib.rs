@@ -4,14 +4,15 @@
 //! - pass 1, [`light_pass`]: the light transmittance of the region alone on
 //!   the global light-buffer frame;
 //! - pass 2, [`render_pass`]: the region rendered from an initial light
-//!   buffer into a framelet, per slice the eye pass and, beside it, the
-//!   light update for the next slice;
+//!   buffer into a framelet, in blocks of up to eight slices: the eye pass
+//!   draws a block in one visit of each row while, beside it, the light
+//!   updates write the next block's light buffers (a ring of them);
 //! - [`reference`]: a plain scalar implementation in double precision of
 //!   the same picture, for the tests.
 //!
 //! The optical model is DESIGN.md's, equation by equation; the production
 //! passes differ from the reference only in the order of the work (threads,
-//! per-slice clipping to the slice polygon, rays per row, a merged
+//! per-slice clipping to the slice polygon, rays per row, blocks of slices, a merged
 //! classification table, skipping samples of zero opacity, vector kernels
 //! reading a bricked copy of the voxels) and in float rounding.
 
