@@ -6,6 +6,11 @@
 //! curves' segments by permutes across registers (up to 32 segments) or
 //! two lookups in a fine binning ([`crate::classify::Fine`]). Chosen at run
 //! time where the CPU has AVX-512 F and VL.
+//!
+//! The render pass calls the block kernels, [`eye_block`] and
+//! [`light_block`]: one visit of a row for up to eight slices, each pixel
+//! or texel taking them in order with its state in registers; the light
+//! pass and the per-slice fallbacks call [`light_row`].
 
 #![cfg(target_arch = "x86_64")]
 
