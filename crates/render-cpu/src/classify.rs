@@ -140,12 +140,24 @@ impl Classifier {
                 slope: std::array::from_fn(|c| pad(&lines[c].1, 0.0)),
             })
         });
+        // The runs of segments of zero opacity at either end.
+        let zero = |s: usize| lines[3].0[s] == 0.0 && lines[3].1[s] == 0.0;
+        let below = (0..ends.len()).take_while(|&s| zero(s)).last();
+        let above = (0..ends.len()).rev().take_while(|&s| zero(s)).last();
         Fine {
             few,
             bins,
             start,
             next,
             exact,
+            zero_below: below.map_or(f64::NEG_INFINITY, |s| ends[s]),
+            zero_above: above.map_or(f64::INFINITY, |s| {
+                if s == 0 {
+                    f64::NEG_INFINITY
+                } else {
+                    ends[s - 1]
+                }
+            }),
             ends,
             c0: lines.clone().map(|l| l.0),
             slope: lines.map(|l| l.1),
@@ -213,6 +225,11 @@ pub struct Fine {
     pub exact: bool,
     /// Per segment `s`, where it ends (the start of `s + 1`; `+∞` last).
     pub ends: Vec<f64>,
+    /// The opacity is exactly 0 below `zero_below` and at or above
+    /// `zero_above` (`−∞`, `+∞`: no such run), so the kernels drop those
+    /// samples before classifying them.
+    pub zero_below: f64,
+    pub zero_above: f64,
     /// Per channel (R, G, B, A) and segment, the line `c0 + slope·d`.
     pub c0: [Vec<f64>; 4],
     pub slope: [Vec<f64>; 4],
@@ -283,6 +300,14 @@ mod tests {
         // The lines of the AVX-512 tables give the same values.
         let f = c.fine();
         assert!(f.exact);
+        // Opacity 0 up to 0.2 (the first alpha point), none at the top.
+        assert_eq!((f.zero_below, f.zero_above), (0.2, f64::INFINITY));
+        for i in 0..=1000 {
+            let d = i as f64 / 1000.0 * 1.2 - 0.1;
+            if d < f.zero_below || d >= f.zero_above {
+                assert_eq!(c.alpha(d), 0.0, "d = {d}");
+            }
+        }
         for i in 0..=10_000 {
             let d = i as f64 / 10_000.0;
             let s = f.segment(d);

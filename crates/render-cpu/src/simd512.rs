@@ -324,6 +324,15 @@ impl LightKernel<'_> {
     }
 }
 
+/// Lanes of `m` whose density `d` may have non-zero opacity: outside the
+/// curves' runs of zero opacity at either end, which would be dropped after
+/// classifying them anyway.
+#[inline(always)]
+unsafe fn may_show(f: &Fine, d: __m512d, m: __mmask8) -> __mmask8 {
+    let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(m, d, sp(f.zero_below));
+    _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, d, sp(f.zero_above))
+}
+
 /// The curve segment of eight densities (lanes of `m`).
 #[inline(always)]
 unsafe fn segment8(f: &Fine, d: __m512d, m: __mmask8) -> Seg {
@@ -451,8 +460,8 @@ pub(crate) unsafe fn light_row(
             let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
             let (d, m) = k.owned_density8(v, m);
             dens[g].write(d);
-            masks[g] = m;
             n += m.count_ones() as u64;
+            masks[g] = may_show(f, d, m);
         }
         for g in 0..groups {
             let m = masks[g];
@@ -543,7 +552,7 @@ pub(crate) unsafe fn light_block(
                 let (d, m) = k.owned_density8(v, m);
                 n += m.count_ones() as u64;
                 dens[g][j].write(d);
-                masks[g][j] = m;
+                masks[g][j] = may_show(f, d, m);
             }
         }
         for g in 0..groups {
@@ -688,7 +697,7 @@ pub(crate) unsafe fn eye_block(
                 n += m.count_ones() as u64;
                 dens[g][j].write(d);
                 ts[g][j].write(t);
-                masks[g][j] = m;
+                masks[g][j] = may_show(f, d, m);
             }
         }
         for g in 0..groups {
