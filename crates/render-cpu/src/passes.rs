@@ -98,6 +98,14 @@ struct Bounds {
     y1: usize,
 }
 
+/// The smallest range `[a, z]` holding both (`None`: an empty range).
+fn hull(p: Option<(usize, usize)>, q: Option<(usize, usize)>) -> Option<(usize, usize)> {
+    match (p, q) {
+        (Some(p), Some(q)) => Some((p.0.min(q.0), p.1.max(q.1))),
+        (p, q) => p.or(q),
+    }
+}
+
 /// Bounds of points given in continuous pixel/texel coordinates (centre of
 /// `i` at `i`), grown by one for rounding, within `[0, w) × [0, h)`.
 fn bounds_of(pts: impl Iterator<Item = (f64, f64)>, w: usize, h: usize) -> Option<Bounds> {
@@ -712,10 +720,8 @@ impl<'a> Ctx<'a> {
                     .map(|(dj, (row, cols))| {
                         let j = y0 + dj;
                         let now = span(j);
-                        let (a, z) = match (*cols, now) {
-                            (Some(p), Some(q)) => (p.0.min(q.0), p.1.max(q.1)),
-                            (Some(p), None) | (None, Some(p)) => p,
-                            (None, None) => return 0,
+                        let Some((a, z)) = hull(*cols, now) else {
+                            return 0;
                         };
                         row[a..=z].copy_from_slice(&src.t[j * r + a..=j * r + z]);
                         *cols = now;
@@ -818,24 +824,16 @@ impl<'a> Ctx<'a> {
         // Every slice's texels step alike along a row.
         let kernel = self.kernel(t, DVec3::ZERO, g0.step_i, self.plan.light_exponent());
         // Rows to visit: the slices' and the stale ones.
-        let mut rows = (usize::MAX, 0);
-        let mut grow = |y0: usize, y1: usize| {
-            if y0 <= y1 {
-                rows = (rows.0.min(y0), rows.1.max(y1));
-            }
-        };
-        for g in &geos {
-            if let Some(b) = g.bounds {
-                grow(b.y0, b.y1);
-            }
-        }
-        for st in stale.iter() {
-            grow(st.rows.0, st.rows.1);
-        }
-        if rows.0 > rows.1 {
+        let slice_rows = geos.iter().filter_map(|g| g.bounds.map(|b| (b.y0, b.y1)));
+        let stale_rows = stale.iter().map(|st| st.rows).filter(|r| r.0 <= r.1);
+        let Some((y0, y1)) = slice_rows
+            .chain(stale_rows)
+            .map(Some)
+            .reduce(hull)
+            .flatten()
+        else {
             return wrote;
-        }
-        let (y0, y1) = rows;
+        };
         let stale_ref: Vec<&Touched> = stale.iter().map(|s| &**s).collect();
         let ptrs = RowsMut(outs.iter_mut().map(|o| o.t.as_mut_ptr()).collect());
         let ptrs = &ptrs;
@@ -845,12 +843,7 @@ impl<'a> Ctx<'a> {
             .enumerate()
             .map(|(dj, cols)| {
                 let j = y0 + dj;
-                let mut hull: Option<(usize, usize)> = None;
-                let mut add = |p: Option<(usize, usize)>| {
-                    if let Some(p) = p {
-                        hull = Some(hull.map_or(p, |h| (h.0.min(p.0), h.1.max(p.1))));
-                    }
-                };
+                let mut cover = None;
                 let mut list = [crate::simd512::LightSlice {
                     base: DVec3::ZERO,
                     x0: 1,
@@ -858,7 +851,7 @@ impl<'a> Ctx<'a> {
                 }; MAX_BLOCK];
                 for (s, g) in geos.iter().enumerate() {
                     let span = self.light_span(g, j);
-                    add(span);
+                    cover = hull(cover, span);
                     if let Some((x0, x1)) = span {
                         list[s] = crate::simd512::LightSlice {
                             base: g.origin + j as f64 * g.step_j,
@@ -869,20 +862,19 @@ impl<'a> Ctx<'a> {
                 }
                 for st in &stale_ref {
                     if st.rows.0 <= j && j <= st.rows.1 {
-                        add(st.cols[j]);
+                        cover = hull(cover, st.cols[j]);
                     }
                 }
-                *cols = hull;
-                let Some((a, z)) = hull else {
+                *cols = cover;
+                let Some((a, z)) = cover else {
                     return 0;
                 };
                 // SAFETY: each task holds rows of its own, and every output
                 // buffer has `r` rows of `r` texels.
-                let mut out_rows: Vec<&mut [f64]> = ptrs
-                    .0
-                    .iter()
-                    .map(|&p| unsafe { std::slice::from_raw_parts_mut(p.add(j * r), r) })
-                    .collect();
+                let mut out_rows: [&mut [f64]; MAX_BLOCK] = Default::default();
+                for (o, &p) in out_rows.iter_mut().zip(&ptrs.0) {
+                    *o = unsafe { std::slice::from_raw_parts_mut(p.add(j * r), r) };
+                }
                 // SAFETY: the CPU has AVX-512 F and VL and the indices fit
                 // (`light_blocks`), and the block is no longer than the
                 // kernel takes.
@@ -891,7 +883,7 @@ impl<'a> Ctx<'a> {
                         &kernel,
                         &t.fine,
                         &src.t[j * r..(j + 1) * r],
-                        &mut out_rows,
+                        &mut out_rows[..geos.len()],
                         a,
                         z,
                         &list[..geos.len()],
@@ -967,17 +959,11 @@ impl Touched {
         if y0 > y1 {
             return;
         }
-        for (mine, theirs) in self.cols[y0..=y1].iter_mut().zip(&other.cols[y0..=y1]) {
-            *mine = match (*mine, *theirs) {
-                (Some(p), Some(q)) => Some((p.0.min(q.0), p.1.max(q.1))),
-                (p, q) => p.or(q),
-            };
+        for (mine, &theirs) in self.cols[y0..=y1].iter_mut().zip(&other.cols[y0..=y1]) {
+            *mine = hull(*mine, theirs);
         }
-        self.rows = if self.rows.0 > self.rows.1 {
-            (y0, y1)
-        } else {
-            (self.rows.0.min(y0), self.rows.1.max(y1))
-        };
+        let mine = Some(self.rows).filter(|r| r.0 <= r.1);
+        self.rows = hull(mine, Some((y0, y1))).unwrap_or((1, 0));
     }
 }
 
@@ -1011,9 +997,9 @@ pub fn light_pass(
 }
 
 /// Runs `f` on a thread of the rayon pool (at once if this is one). A
-/// pass forks and joins twice per slice; from a thread outside the pool
-/// each join would put this thread to sleep and wake it again, which
-/// measured 25–30 % of a frame.
+/// pass forks and joins once or twice per slice or block; from a thread
+/// outside the pool each join would put this thread to sleep and wake it
+/// again, which measured 25–30 % of a frame.
 fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     rayon::scope(|_| f())
 }
