@@ -16,7 +16,7 @@ mod encode;
 mod http;
 pub mod protocol;
 
-pub use curves::CurveStore;
+pub use curves::{names as file_names, CurveStore};
 pub use encode::{encode, Format};
 pub use protocol::{FrameHeader, Info, PreviewPolicy, View};
 

@@ -58,7 +58,7 @@ pub fn run(
         ranks: comm.size(),
         width: scene.camera.width,
         height: scene.camera.height,
-        curve_files: file_names(store.paths()),
+        curve_files: tvr_server::file_names(store.paths()),
     };
     let config = Config {
         bind,
@@ -100,17 +100,6 @@ pub fn run(
     server.run(&mut root);
     stop_followers(comm);
     Ok(())
-}
-
-fn file_names(paths: &[std::path::PathBuf; 4]) -> Vec<String> {
-    paths
-        .iter()
-        .map(|p| {
-            p.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        })
-        .collect()
 }
 
 fn stop_followers(comm: &dyn Comm) {
