@@ -200,11 +200,7 @@ impl Volume {
                 format!("{} voxels given, dims need {n}", samples.len()),
             ));
         }
-        let extent = [
-            dims[0] as f64 * spacing[0],
-            dims[1] as f64 * spacing[1],
-            dims[2] as f64 * spacing[2],
-        ];
+        let extent = extent_of(dims, spacing);
         Ok(Volume {
             dims,
             spacing,
@@ -327,6 +323,11 @@ impl Volume {
             [1.0, 1.0, 1.0]
         }
     }
+}
+
+/// A grid's physical size, `dims × spacing`.
+pub(crate) fn extent_of(dims: [usize; 3], spacing: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|a| dims[a] as f64 * spacing[a])
 }
 
 /// `nx·ny·nz`, or an error naming `path` when a dim is zero or the product

@@ -116,11 +116,7 @@ impl Header {
         Header {
             dims,
             voxel_type,
-            extent: [
-                dims[0] as f64 * spacing[0],
-                dims[1] as f64 * spacing[1],
-                dims[2] as f64 * spacing[2],
-            ],
+            extent: crate::extent_of(dims, spacing),
             spacing,
         }
     }

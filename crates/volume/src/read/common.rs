@@ -551,11 +551,7 @@ pub(crate) fn volume(dims: [usize; 3], spacing: [f64; 3], samples: Samples, path
     Volume {
         dims,
         spacing,
-        extent: [
-            dims[0] as f64 * spacing[0],
-            dims[1] as f64 * spacing[1],
-            dims[2] as f64 * spacing[2],
-        ],
+        extent: crate::extent_of(dims, spacing),
         samples,
         path: path.to_path_buf(),
     }
