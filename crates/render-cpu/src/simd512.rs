@@ -418,15 +418,14 @@ unsafe fn transmit8(a: __m512d, e: __m512d) -> __m512d {
     _mm512_maskz_mov_pd(keep, _mm512_scalef_pd(p, n))
 }
 
-/// Pixels or texels one step of [`eye_block`] or [`light_rows`] takes over
-/// all its slices: first the densities of all of them (many independent
-/// gathers in flight, which hides the latency of the voxel loads), then
-/// the rest.
-const BLOCK_CHUNK: usize = 64;
+/// Pixels or texels a row loop takes in one go: first the densities of
+/// all of them (many independent gathers in flight, which hides the
+/// latency of the voxel loads), then the rest.
+const CHUNK: usize = 256;
 
 /// The light row `x0..=x1` of `row`, eight texels a step: texel `i`'s
-/// sample at voxel index `base + i·step` updates `T ← T·(1 − α')` in
-/// place ([`light_block`] of one slice). Returns the samples evaluated.
+/// sample at voxel index `base + i·step` updates `T ← T·(1 − α')`.
+/// Returns the samples evaluated.
 ///
 /// # Safety
 /// The CPU must have AVX-512 F and VL, and `k.fits512()`.
@@ -439,13 +438,52 @@ pub(crate) unsafe fn light_row(
     x1: usize,
 ) -> u64 {
     assert!(x1 < row.len() || x0 > x1);
-    let slice = LightSlice {
-        base: k.base,
-        x0,
-        x1,
-    };
-    let t = row.as_mut_ptr();
-    light_rows(k, f, t, &[t], x0, x1, &[slice])
+    let (base, step) = (k.base, k.step);
+    let e = sp(k.exponent);
+    let mut n = 0u64;
+    let mut dens = [MaybeUninit::<__m512d>::uninit(); CHUNK / 8];
+    let mut masks = [0 as __mmask8; CHUNK / 8];
+    let mut c0 = x0;
+    while c0 <= x1 {
+        let c1 = x1.min(c0 + CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(8);
+        for g in 0..groups {
+            let i = c0 + 8 * g;
+            let lanes = first(c1 + 1 - i);
+            let iv = iota(i);
+            let v = [
+                _mm512_fmadd_pd(iv, sp(step.x), sp(base.x)),
+                _mm512_fmadd_pd(iv, sp(step.y), sp(base.y)),
+                _mm512_fmadd_pd(iv, sp(step.z), sp(base.z)),
+            ];
+            let t = _mm512_maskz_loadu_pd(lanes, row.as_ptr().add(i));
+            let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
+            let (d, m) = k.owned_density8(v, m);
+            dens[g].write(d);
+            n += m.count_ones() as u64;
+            masks[g] = may_show(f, d, m);
+        }
+        for g in 0..groups {
+            let m = masks[g];
+            if m == 0 {
+                continue;
+            }
+            // SAFETY: written in the first loop for every group.
+            let d = dens[g].assume_init();
+            let s = segment8(f, d, m);
+            let alpha = channel8(f, 3, s, d, m);
+            let opaque = _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+            if opaque != 0 {
+                // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                let tptr = row.as_mut_ptr().add(c0 + 8 * g);
+                let t = _mm512_maskz_loadu_pd(opaque, tptr);
+                let upd = _mm512_mul_pd(t, transmit8(alpha, e));
+                _mm512_mask_storeu_pd(tptr, opaque, upd);
+            }
+        }
+        c0 = c1 + 1;
+    }
+    n
 }
 
 /// One slice of a block of light updates ([`light_block`]): texel `i`'s
@@ -459,11 +497,12 @@ pub(crate) struct LightSlice {
 }
 
 /// Light updates of a block of slices over texels `a..=z` of one row,
-/// eight texels a step, each texel taking the slices in order: from `T_k`
-/// in `src`, `T_{k+s+1}` is written into `outs[s]` over all of `a..=z`
-/// (copied where slice `s` leaves a texel alone). The transmittance stays
-/// in registers from slice to slice, and the voxels the slices share are
-/// read while cached. Returns the samples evaluated.
+/// eight texels a step, each texel taking the slices in order as
+/// [`light_row`] does: from `T_k` in `src`, `T_{k+s+1}` is written into
+/// `outs[s]` over all of `a..=z` (copied where slice `s` leaves a texel
+/// alone). The transmittance stays in registers from slice to slice, and
+/// the voxels the slices share are read while cached. Returns the samples
+/// evaluated.
 ///
 /// # Safety
 /// The CPU must have AVX-512 F and VL, and `k.fits512()`.
@@ -479,30 +518,6 @@ pub(crate) unsafe fn light_block(
 ) -> u64 {
     assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
     assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
-    let mut ptrs = [std::ptr::null_mut(); MAX_BLOCK];
-    for (p, o) in ptrs.iter_mut().zip(outs.iter_mut()) {
-        *p = o.as_mut_ptr();
-    }
-    light_rows(k, f, src.as_ptr(), &ptrs[..outs.len()], a, z, slices)
-}
-
-/// [`light_block`] on raw rows, so that the output may be the input (one
-/// slice in place, [`light_row`]): a chunk's first stage reads `src`
-/// before its second reads it again and writes the outputs.
-///
-/// # Safety
-/// As [`light_block`]; texels `a..=z` of `src` and of every output valid,
-/// the outputs distinct, and one slice per output.
-#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-unsafe fn light_rows(
-    k: &LightKernel<'_>,
-    f: &Fine,
-    src: *const f64,
-    outs: &[*mut f64],
-    a: usize,
-    z: usize,
-    slices: &[LightSlice],
-) -> u64 {
     let (step, e) = (k.step, sp(k.exponent));
     let mut n = 0u64;
     const G: usize = BLOCK_CHUNK / 8;
@@ -518,7 +533,7 @@ unsafe fn light_rows(
             masks[g] = [0; MAX_BLOCK];
             // Texels stopped before the block; those stopped within it
             // are left alone in the second stage.
-            let t = _mm512_maskz_loadu_pd(lanes, src.add(i));
+            let t = _mm512_maskz_loadu_pd(lanes, src.as_ptr().add(i));
             let lanes = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(lanes, t, sp(k.stop));
             if lanes == 0 {
                 continue;
@@ -543,8 +558,8 @@ unsafe fn light_rows(
         for g in 0..groups {
             let i = c0 + 8 * g;
             let lanes = first(c1 + 1 - i);
-            let mut t = _mm512_maskz_loadu_pd(lanes, src.add(i));
-            for (j, &out) in outs.iter().enumerate() {
+            let mut t = _mm512_maskz_loadu_pd(lanes, src.as_ptr().add(i));
+            for (j, out) in outs.iter_mut().enumerate() {
                 let m = masks[g][j];
                 if m != 0 {
                     let m = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(m, t, sp(k.stop));
@@ -558,7 +573,7 @@ unsafe fn light_rows(
                         t = _mm512_mask_mul_pd(t, opaque, t, transmit8(alpha, e));
                     }
                 }
-                _mm512_mask_storeu_pd(out.add(i), lanes, t);
+                _mm512_mask_storeu_pd(out.as_mut_ptr().add(i), lanes, t);
             }
         }
         c0 = c1 + 1;
@@ -576,6 +591,9 @@ pub(crate) struct BlockSlice<'a> {
     pub x0: usize,
     pub x1: usize,
 }
+
+/// Pixels one step of [`eye_block`] takes over all its slices.
+const BLOCK_CHUNK: usize = 64;
 
 /// Lanes of the eight pixels from `i` that lie in `x0..=x1`.
 #[inline(always)]
