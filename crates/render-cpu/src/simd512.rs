@@ -300,6 +300,12 @@ impl LightKernel<'_> {
                 self.empty.as_ptr(),
             );
             full = _mm256_mask_cmpeq_epi32_mask(m, e, _mm256_setzero_si256());
+            // A quarter of the CT head's groups lie wholly in empty bricks:
+            // leaving out their voxel reads pays for the wait on the flags
+            // (unlike masking the reads per lane, which measured no gain).
+            if full == 0 {
+                return (sp(0.0), 0);
+            }
         }
         const A: i32 = APRON as i32;
         let a = A as f64;
