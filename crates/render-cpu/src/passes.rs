@@ -797,7 +797,10 @@ impl<'a> Ctx<'a> {
     /// `src` into `outs` (`T_{k+1}`, …), over each row's texels the slices
     /// visit or where an output may differ from `T_k` (`stale[j]` for
     /// output `j`). Leaves in `stale` where each output now differs from
-    /// the last, and returns the texels written.
+    /// the last, and returns where the slices changed the transmittance.
+    /// (The stale texels are rewritten with the values they should hold;
+    /// counting them as changed made every slot's stale region grow to all
+    /// the texels any earlier slice had touched, rewritten by every block.)
     #[cfg(target_arch = "x86_64")]
     fn light_block(
         &self,
@@ -807,9 +810,9 @@ impl<'a> Ctx<'a> {
         stale: &mut [&mut Touched],
     ) -> Touched {
         let r = src.res;
-        let mut wrote = Touched::none(r);
+        let mut changed = Touched::none(r);
         let Some(t) = &self.simd else {
-            return wrote;
+            return changed;
         };
         let geos: Vec<LightGeometry> = ks
             .clone()
@@ -819,7 +822,7 @@ impl<'a> Ctx<'a> {
             })
             .collect();
         let Some(g0) = geos.first() else {
-            return wrote;
+            return changed;
         };
         // Every slice's texels step alike along a row.
         let kernel = self.kernel(t, DVec3::ZERO, g0.step_i, self.plan.light_exponent());
@@ -832,12 +835,12 @@ impl<'a> Ctx<'a> {
             .reduce(hull)
             .flatten()
         else {
-            return wrote;
+            return changed;
         };
         let stale_ref: Vec<&Touched> = stale.iter().map(|s| &**s).collect();
         let ptrs = RowsMut(outs.iter_mut().map(|o| o.t.as_mut_ptr()).collect());
         let ptrs = &ptrs;
-        let count: u64 = wrote.cols[y0..=y1]
+        let count: u64 = changed.cols[y0..=y1]
             .par_iter_mut()
             .with_min_len(rows_per_task(y1 + 1 - y0))
             .enumerate()
@@ -860,12 +863,14 @@ impl<'a> Ctx<'a> {
                         };
                     }
                 }
+                // Only the slices change the newest buffer; the stale
+                // texels are written with the values it already has.
+                *cols = cover;
                 for st in &stale_ref {
                     if st.rows.0 <= j && j <= st.rows.1 {
                         cover = hull(cover, st.cols[j]);
                     }
                 }
-                *cols = cover;
                 let Some((a, z)) = cover else {
                     return 0;
                 };
@@ -892,17 +897,24 @@ impl<'a> Ctx<'a> {
             })
             .sum();
         self.samples.fetch_add(count, Ordering::Relaxed);
-        wrote.rows = (y0, y1);
-        // Each output but the last may differ from the last where it wrote.
+        changed.rows = geos
+            .iter()
+            .filter_map(|g| g.bounds.map(|b| (b.y0, b.y1)))
+            .map(Some)
+            .reduce(hull)
+            .flatten()
+            .unwrap_or((1, 0));
+        // Each output but the last may differ from the last where the
+        // slices changed it.
         let last = stale.len() - 1;
         for (i, st) in stale.iter_mut().enumerate() {
             **st = if i == last {
                 Touched::none(r)
             } else {
-                wrote.clone()
+                changed.clone()
             };
         }
-        wrote
+        changed
     }
 
     fn polygon(&self, c: f64) -> Vec<DVec3> {
@@ -1162,9 +1174,9 @@ fn render_pass_on_worker(
                 }
             }
             let mut mine: Vec<&mut Touched> = mine.into_iter().flatten().collect();
-            let wrote = ctx.light_block(ks, src, outs, &mut mine);
+            let changed = ctx.light_block(ks, src, outs, &mut mine);
             for st in others {
-                st.add(&wrote);
+                st.add(&changed);
             }
             return;
         }
