@@ -1098,9 +1098,9 @@ fn render_pass_on_worker(
         ctx.eye_stop = 2.0;
     }
     let rect = screen_rect(plan, region);
-    // Row y of the framelet holds its red, green, blue and alpha planes,
-    // `rect.w` each, one after another.
-    let mut acc = vec![0.0f64; 4 * rect.area()];
+    let res = light.res;
+    let block = block_size(res);
+    let n = 2 * block;
     // Each framelet row's rays, once for all slices.
     let ray_rows: Vec<RayRow> = (rect.y..rect.y + rect.h)
         .map(|y| {
@@ -1112,15 +1112,25 @@ fn render_pass_on_worker(
             }
         })
         .collect();
-    let exps: Vec<f64> = (0..rect.area())
-        .into_par_iter()
-        .map(|n| {
-            let (x, r) = (rect.x + n % rect.w.max(1), &ray_rows[n / rect.w.max(1)]);
-            plan.eye_exponent((r.d0 + x as f64 * r.dx).normalize())
-        })
-        .collect();
+    // The eye buffer (row y holds its red, green, blue and alpha planes,
+    // `rect.w` each, one after another) and the light buffers' ring (see
+    // below) are cleared and copied beside the per-pixel exponents and the
+    // spans: alone they were a serial 3–5 ms of a frame.
+    let ctx_ref = &ctx;
+    let ((mut acc, mut ring), (exps, spans)) = rayon::join(
+        || (vec![0.0f64; 4 * rect.area()], vec![light; n]),
+        || {
+            let exps: Vec<f64> = (0..rect.area())
+                .into_par_iter()
+                .map(|n| {
+                    let (x, r) = (rect.x + n % rect.w.max(1), &ray_rows[n / rect.w.max(1)]);
+                    plan.eye_exponent((r.d0 + x as f64 * r.dx).normalize())
+                })
+                .collect();
+            (exps, ctx_ref.eye_spans())
+        },
+    );
     let eye_h = plan.eye.dot(plan.h);
-    let spans = ctx.eye_spans();
     let slices = region.slice_range(plan.slices);
     if rect.area() == 0 || slices.is_empty() {
         let samples = ctx.samples.load(Ordering::Relaxed);
@@ -1137,12 +1147,9 @@ fn render_pass_on_worker(
     // from T_k. The eye pass draws a block of slices [k0, k1) with
     // T_{k0}..T_{k1−1}, while the updates of slices k1 − 1 onward write the
     // next block's buffers into the other half of the ring.
-    let block = block_size(light.res);
-    let n = 2 * block;
     let first = slices.start;
     let slot = |j: usize| (j - first) % n;
-    let mut ring: Vec<LightBuffer> = vec![light; n];
-    let mut stale: Vec<Touched> = vec![Touched::none(ring[0].res); n];
+    let mut stale: Vec<Touched> = vec![Touched::none(res); n];
     // Light updates from slice k on, at most `count`. The region's last
     // light update would feed none of its slices (the light-only pass
     // serves later regions), and without k_d nothing reads the light buffer.
