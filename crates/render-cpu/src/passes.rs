@@ -1080,9 +1080,14 @@ pub fn render_pass(
     light: LightBuffer,
     opts: Options,
 ) -> (Framelet, PassStats) {
-    on_worker(|| render_pass_on_worker(plan, field, tf, region, shading, light, opts))
+    let (framelet, stats, _) =
+        on_worker(|| render_pass_on_worker(plan, field, tf, region, shading, light, opts));
+    (framelet, stats)
 }
 
+/// [`render_pass`], also returning the light buffers its ring holds at the
+/// end, each with the `j` of the `T_j` it should be (for the tests: every
+/// texel of each must be `T_j`'s, wherever the eye pass may read).
 fn render_pass_on_worker(
     plan: &Plan,
     field: Field<'_>,
@@ -1091,7 +1096,7 @@ fn render_pass_on_worker(
     shading: Shading,
     light: LightBuffer,
     opts: Options,
-) -> (Framelet, PassStats) {
+) -> (Framelet, PassStats, Vec<(usize, LightBuffer)>) {
     let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
@@ -1140,6 +1145,7 @@ fn render_pass_on_worker(
                 pixels: Vec::new(),
             },
             PassStats { samples },
+            Vec::new(),
         );
     }
     // The light buffers T_j in a ring, T_j in slot (j − first) mod n; each
@@ -1150,6 +1156,8 @@ fn render_pass_on_worker(
     let first = slices.start;
     let slot = |j: usize| (j - first) % n;
     let mut stale: Vec<Touched> = vec![Touched::none(res); n];
+    // Which T_j each slot holds.
+    let mut held = vec![first; n];
     // Light updates from slice k on, at most `count`. The region's last
     // light update would feed none of its slices (the light-only pass
     // serves later regions), and without k_d nothing reads the light buffer.
@@ -1221,6 +1229,7 @@ fn render_pass_on_worker(
     update(pro.clone(), &ring[slot(first)], &mut outs, &mut stale);
     for (i, b) in outs.into_iter().enumerate() {
         ring[slot(pro.start + 1 + i)] = b;
+        held[slot(pro.start + 1 + i)] = pro.start + 1 + i;
     }
     let (w, h) = (plan.camera.width, plan.camera.height);
     for k0 in slices.clone().step_by(block) {
@@ -1326,6 +1335,7 @@ fn render_pass_on_worker(
         }
         for (i, b) in outs.into_iter().enumerate() {
             ring[slot(next.start + 1 + i)] = b;
+            held[slot(next.start + 1 + i)] = next.start + 1 + i;
         }
     }
     let pixels = (0..rect.area())
@@ -1336,7 +1346,8 @@ fn render_pass_on_worker(
         })
         .collect();
     let samples = ctx.samples.load(Ordering::Relaxed);
-    (Framelet { rect, pixels }, PassStats { samples })
+    let ring = held.into_iter().zip(ring).collect();
+    (Framelet { rect, pixels }, PassStats { samples }, ring)
 }
 
 /// Whether this CPU runs the AVX-512 kernels.
@@ -1449,5 +1460,102 @@ mod tests {
         }
         assert!(worst < 1e-9, "worst relative error {worst:e}");
         assert_eq!(transmit(1.0, 2.0), 0.0);
+    }
+
+    /// The light buffers the render pass's ring holds at the end are each
+    /// `T_j` at every texel, as the in-place updates of the light pass make
+    /// them, on every kernel: what the ring's stale bookkeeping must keep,
+    /// on a volume whose slices cover different texels (two blobs apart,
+    /// so a slot's own slices leave texels that earlier slices changed).
+    #[test]
+    fn ring_buffers_are_their_transmittance_at_every_texel() {
+        use crate::{Bricks, MinMax};
+        use tvr_scene::Camera;
+        use tvr_transfer::{Curve, TransferFunction};
+        use tvr_volume::Densities;
+        let dims = [26, 20, 18];
+        let blob = |p: [f64; 3], c: [f64; 3], r: f64| {
+            let d2: f64 = (0..3).map(|a| (p[a] - c[a]).powi(2)).sum();
+            (1.0 - d2 / (r * r)).max(0.0)
+        };
+        let data = (0..dims[0] * dims[1] * dims[2])
+            .map(|i| {
+                let p = [
+                    (i % dims[0]) as f64,
+                    (i / dims[0] % dims[1]) as f64,
+                    (i / (dims[0] * dims[1])) as f64,
+                ];
+                let d = blob(p, [5.0, 5.0, 4.0], 5.0) + blob(p, [20.0, 14.0, 13.0], 5.0);
+                ((255.0 * d.min(1.0)).round() / 255.0) as f32
+            })
+            .collect();
+        let vol = Densities { dims, data };
+        let ramp = |y: f64| Curve::new(vec![(0.1, 0.0), (1.0, y)]).unwrap();
+        let tf = TransferFunction {
+            curves: [ramp(1.0), ramp(0.8), ramp(0.6), ramp(0.9)],
+        };
+        let camera = Camera {
+            azimuth: 25.0,
+            elevation: 15.0,
+            distance: 2.5,
+            fov_y: 30.0,
+            width: 40,
+            height: 36,
+        };
+        let (res, slices) = (36, 75);
+        let l = DVec3::new(-0.6, 0.5, 0.6).normalize();
+        let plan = Plan::new(&camera, l, [1.0, 0.8, 0.7], dims, slices, res);
+        let minmax = MinMax::new(&Field::whole(&vol));
+        let bricks = Bricks::new(&Field::whole(&vol), Some(255.0));
+        let field = Field::whole(&vol).with_minmax(&minmax).with_bricks(&bricks);
+        let shading = Shading {
+            ambient: 0.1,
+            diffuse: 1.0,
+            scattering: 0.0,
+        };
+        for simd in [Simd::Scalar, Simd::Avx2, Simd::Avx512] {
+            for terminate in [false, true] {
+                let opts = Options {
+                    skip_empty: true,
+                    terminate,
+                    simd,
+                };
+                let region = Region::whole();
+                let light = LightBuffer::ones(res);
+                let (_, _, ring) = on_worker(|| {
+                    render_pass_on_worker(&plan, field, &tf, &region, shading, light, opts)
+                });
+                // T_j by the light pass's in-place updates, from T_0 = 1.
+                let ctx = Ctx::new(&plan, field, &tf, &region, shading, opts);
+                let mut t = LightBuffer::ones(res);
+                let mut want = vec![t.clone()];
+                for k in 0..slices - 1 {
+                    let c = plan.plane(k);
+                    ctx.light_slice(&mut t, None, k, c, &ctx.polygon(c));
+                    want.push(t.clone());
+                }
+                assert!(
+                    ring.iter().any(|(j, _)| *j > 2 * MAX_BLOCK),
+                    "a ring that never wrapped"
+                );
+                for (j, buf) in &ring {
+                    let worst = buf
+                        .t
+                        .iter()
+                        .zip(&want[*j].t)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        worst <= 1e-12,
+                        "{simd:?}, terminate {terminate}: T_{j} off by {worst:e}"
+                    );
+                }
+                let shadowed = want[slices - 1].t.iter().filter(|&&v| v < 0.9).count();
+                assert!(
+                    shadowed > res,
+                    "{simd:?}: too little shadow to test ({shadowed} texels)"
+                );
+            }
+        }
     }
 }
