@@ -138,24 +138,36 @@ impl Image {
 
     /// Puts `f` over what the image holds: `self = f over self`.
     pub fn over_framelet_above(&mut self, f: &Framelet) {
-        for row in 0..f.rect.h {
-            let dst = (f.rect.y + row) * self.width + f.rect.x;
-            let src = row * f.rect.w;
-            for i in 0..f.rect.w {
-                self.pixels[dst + i] = over(f.pixels[src + i], self.pixels[dst + i]);
+        for (dst, src) in self.rows_under(f) {
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = over(*s, *d);
             }
         }
     }
 
     /// Puts `f` under what the image holds: `self = self over f`.
     pub fn over_framelet_below(&mut self, f: &Framelet) {
-        for row in 0..f.rect.h {
-            let dst = (f.rect.y + row) * self.width + f.rect.x;
-            let src = row * f.rect.w;
-            for i in 0..f.rect.w {
-                self.pixels[dst + i] = over(self.pixels[dst + i], f.pixels[src + i]);
+        for (dst, src) in self.rows_under(f) {
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = over(*d, *s);
             }
         }
+    }
+
+    /// Each row of `f` with the image's pixels under it, as slices (one
+    /// bounds check a row instead of two a pixel, so the loops vectorise).
+    fn rows_under<'s, 'f>(
+        &'s mut self,
+        f: &'f Framelet,
+    ) -> impl Iterator<Item = (&'s mut [Rgba], &'f [Rgba])> {
+        let Rect { x, y, w, h } = f.rect;
+        let width = self.width;
+        self.pixels
+            .chunks_exact_mut(width.max(1))
+            .skip(y)
+            .take(if w == 0 { 0 } else { h })
+            .map(move |row| &mut row[x..x + w])
+            .zip(f.pixels.chunks_exact(w.max(1)))
     }
 
     /// 8-bit RGB after putting the image over `background`:
