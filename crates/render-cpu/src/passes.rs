@@ -826,12 +826,17 @@ impl<'a> Ctx<'a> {
         };
         // Every slice's texels step alike along a row.
         let kernel = self.kernel(t, DVec3::ZERO, g0.step_i, self.plan.light_exponent());
-        // Rows to visit: the slices' and the stale ones.
-        let slice_rows = geos.iter().filter_map(|g| g.bounds.map(|b| (b.y0, b.y1)));
-        let stale_rows = stale.iter().map(|st| st.rows).filter(|r| r.0 <= r.1);
-        let Some((y0, y1)) = slice_rows
-            .chain(stale_rows)
+        // Rows to visit: the slices' (the rows they may change) and the
+        // stale ones.
+        let slice_rows = geos
+            .iter()
+            .filter_map(|g| g.bounds.map(|b| (b.y0, b.y1)))
             .map(Some)
+            .reduce(hull)
+            .flatten();
+        let stale_rows = stale.iter().map(|st| Some(st.rows).filter(|r| r.0 <= r.1));
+        let Some((y0, y1)) = std::iter::once(slice_rows)
+            .chain(stale_rows)
             .reduce(hull)
             .flatten()
         else {
@@ -897,13 +902,7 @@ impl<'a> Ctx<'a> {
             })
             .sum();
         self.samples.fetch_add(count, Ordering::Relaxed);
-        changed.rows = geos
-            .iter()
-            .filter_map(|g| g.bounds.map(|b| (b.y0, b.y1)))
-            .map(Some)
-            .reduce(hull)
-            .flatten()
-            .unwrap_or((1, 0));
+        changed.rows = slice_rows.unwrap_or((1, 0));
         // Each output but the last may differ from the last where the
         // slices changed it.
         let last = stale.len() - 1;
