@@ -109,6 +109,31 @@ fn hull(p: Option<(usize, usize)>, q: Option<(usize, usize)>) -> Option<(usize, 
 /// Bounds of points given in continuous pixel/texel coordinates (centre of
 /// `i` at `i`), grown by one for rounding, within `[0, w) × [0, h)`.
 fn bounds_of(pts: impl Iterator<Item = (f64, f64)>, w: usize, h: usize) -> Option<Bounds> {
+    let lo = |v: f64| (v.floor() - 1.0).max(0.0) as usize;
+    let hi = |v: f64, n: usize| ((v.ceil() + 1.0).max(0.0) as usize).min(n - 1);
+    bounds_by(pts, w, h, lo, hi)
+}
+
+/// The pixels (texels) whose centres lie in the bounding box of points
+/// given as in [`bounds_of`], to a millionth of a pixel: for the spans,
+/// where the points are corners of boxes grown by a hair already and each
+/// sample projects onto its own pixel's centre. (One pixel more on each
+/// side visited empty bricks for nothing.)
+fn tight_bounds_of(pts: impl Iterator<Item = (f64, f64)>, w: usize, h: usize) -> Option<Bounds> {
+    let lo = |v: f64| (v - 1e-6).ceil().max(0.0) as usize;
+    let hi = |v: f64, n: usize| ((v + 1e-6).floor().max(0.0) as usize).min(n - 1);
+    bounds_by(pts, w, h, lo, hi).filter(|b| b.x0 <= b.x1 && b.y0 <= b.y1)
+}
+
+/// [`bounds_of`] with the rounding of its edges given: `lo` for the first
+/// pixel, `hi` for the last.
+fn bounds_by(
+    pts: impl Iterator<Item = (f64, f64)>,
+    w: usize,
+    h: usize,
+    lo: impl Fn(f64) -> usize,
+    hi: impl Fn(f64, usize) -> usize,
+) -> Option<Bounds> {
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
@@ -124,8 +149,6 @@ fn bounds_of(pts: impl Iterator<Item = (f64, f64)>, w: usize, h: usize) -> Optio
     if !(x0.is_finite() && y0.is_finite()) {
         return None;
     }
-    let lo = |v: f64| (v.floor() - 1.0).max(0.0) as usize;
-    let hi = |v: f64, n: usize| ((v.ceil() + 1.0).max(0.0) as usize).min(n - 1);
     if x1 < -1.0 || y1 < -1.0 || x0 > w as f64 || y0 > h as f64 {
         return None;
     }
@@ -264,7 +287,7 @@ impl<'a> Ctx<'a> {
         let light_spans = empty.as_ref().map(|_| {
             let r = plan.light.res;
             row_spans(plan, r, r, &boxes, |corners| {
-                let b = bounds_of(corners.iter().map(|&p| plan.light.coords(p)), r, r);
+                let b = tight_bounds_of(corners.iter().map(|&p| plan.light.coords(p)), r, r);
                 b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
             })
         });
@@ -661,7 +684,7 @@ impl<'a> Ctx<'a> {
             &self.boxes,
             |corners| match project(self.plan, corners) {
                 None => (0, w - 1, 0, h - 1),
-                Some(px) => bounds_of(px.into_iter(), w, h)
+                Some(px) => tight_bounds_of(px.into_iter(), w, h)
                     .map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1)),
             },
         ))
@@ -1459,6 +1482,132 @@ mod tests {
         }
         assert!(worst < 1e-9, "worst relative error {worst:e}");
         assert_eq!(transmit(1.0, 2.0), 0.0);
+    }
+
+    /// The spans leave out no sample the passes would take: every pixel's
+    /// and every light texel's sample that the region owns in a brick of
+    /// non-zero opacity lies within its row's span for its slice, on
+    /// random scenes of blobs in empty space (computed here as the scalar
+    /// loops compute them, for every pixel, texel and slice). And the spans
+    /// leave out much of the rest, so the check is not vacuous.
+    #[test]
+    fn spans_hold_every_sample_outside_empty_bricks() {
+        use crate::MinMax;
+        use tvr_scene::Camera;
+        use tvr_transfer::{Curve, TransferFunction};
+        use tvr_volume::Densities;
+        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut taken, mut visited, mut all) = (0u64, 0u64, 0u64);
+        for case in 0..10 {
+            let dims = [
+                10 + (next() * 20.0) as usize,
+                12,
+                9 + (next() * 16.0) as usize,
+            ];
+            let blobs: Vec<([f64; 3], f64)> = (0..2)
+                .map(|_| ([next(), next(), next()], 0.12 + 0.2 * next()))
+                .collect();
+            let data = (0..dims[0] * dims[1] * dims[2])
+                .map(|i| {
+                    let u = [i % dims[0], i / dims[0] % dims[1], i / (dims[0] * dims[1])]
+                        .iter()
+                        .zip(dims)
+                        .map(|(&v, n)| (v as f64 + 0.5) / n as f64)
+                        .collect::<Vec<_>>();
+                    let d = blobs
+                        .iter()
+                        .map(|(c, r)| {
+                            let r2: f64 = (0..3).map(|a| (u[a] - c[a]).powi(2)).sum();
+                            1.0 - r2.sqrt() / r
+                        })
+                        .fold(0.0f64, f64::max);
+                    d as f32
+                })
+                .collect();
+            let vol = Densities { dims, data };
+            let t0 = 0.05 + 0.2 * next();
+            let ramp = |y: f64| Curve::new(vec![(t0, 0.0), (t0 + 0.2, y)]).unwrap();
+            let tf = TransferFunction {
+                curves: [ramp(1.0), ramp(0.7), ramp(0.4), ramp(0.9)],
+            };
+            let camera = Camera {
+                azimuth: 360.0 * next(),
+                elevation: 120.0 * next() - 60.0,
+                width: 30 + (next() * 20.0) as usize,
+                height: 24 + (next() * 20.0) as usize,
+                ..Camera::default()
+            };
+            let l = DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+            let slices = 20 + (next() * 60.0) as usize;
+            let res = 16 + (next() * 24.0) as usize;
+            let plan = Plan::new(&camera, l, [1.0, 0.9, 0.8], dims, slices, res);
+            let minmax = MinMax::new(&Field::whole(&vol));
+            let field = Field::whole(&vol).with_minmax(&minmax);
+            let shading = Shading {
+                ambient: 0.0,
+                diffuse: 1.0,
+                scattering: 0.0,
+            };
+            let region = Region::whole();
+            let ctx = Ctx::new(&plan, field, &tf, &region, shading, Options::default());
+            let eye = ctx.eye_spans().expect("spans come with skipping");
+            let eye_h = plan.eye.dot(plan.h);
+            let (w, h) = (camera.width, camera.height);
+            for k in 0..slices {
+                let c = plan.plane(k);
+                for y in 0..h {
+                    let span = eye.get(y, k);
+                    visited += span.map_or(0, |(a, z)| (z + 1 - a) as u64);
+                    all += w as u64;
+                    let (d0, dx) = plan.camera.row_rays(&plan.basis, y);
+                    for x in 0..w {
+                        let dir = d0 + x as f64 * dx;
+                        let t = (c - eye_h) / dir.dot(plan.h);
+                        if !(t > 0.0 && t < f64::INFINITY) {
+                            continue;
+                        }
+                        let v = (plan.eye + t * dir) * ctx.scale + ctx.offset;
+                        if !ctx.owns_voxel(v) || ctx.density_voxel(v).is_none() {
+                            continue;
+                        }
+                        taken += 1;
+                        assert!(
+                            span.is_some_and(|(a, z)| a <= x && x <= z),
+                            "case {case}: pixel ({x}, {y}) of slice {k} is outside {span:?}"
+                        );
+                    }
+                }
+                let g = ctx.light_geometry(k, c, &ctx.polygon(c));
+                for j in 0..res {
+                    let span = ctx.light_span(&g, j);
+                    visited += span.map_or(0, |(a, z)| (z + 1 - a) as u64);
+                    all += res as u64;
+                    let base = g.origin + j as f64 * g.step_j;
+                    for i in 0..res {
+                        let v = base + i as f64 * g.step_i;
+                        if !ctx.owns_voxel(v) || ctx.density_voxel(v).is_none() {
+                            continue;
+                        }
+                        taken += 1;
+                        assert!(
+                            span.is_some_and(|(a, z)| a <= i && i <= z),
+                            "case {case}: texel ({i}, {j}) of slice {k} is outside {span:?}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(taken > 10_000, "only {taken} samples checked");
+        assert!(
+            (visited as f64) < 0.5 * all as f64,
+            "the spans visit {visited} of {all} pixels and texels"
+        );
     }
 
     /// The light buffers the render pass's ring holds at the end are each

@@ -68,11 +68,16 @@ pub fn occupied_boxes(field: &Field<'_>, empty: &[bool], size: DVec3) -> Vec<(DV
 }
 
 /// The slices whose planes `c_k = c_max − (k + ½)Δ` cross `[c_lo, c_hi]`,
-/// grown by one on each side for rounding.
+/// with a millionth of a slice to spare for rounding (the boxes are grown
+/// by a hair already; a whole slice on each side cost 3 % more visits of
+/// empty bricks on the CT head).
 fn slice_range(plan: &Plan, c_lo: f64, c_hi: f64) -> Option<(usize, usize)> {
     let n = plan.slices as f64;
-    let k_lo = ((plan.c_max - c_hi) / plan.spacing - 0.5).floor() - 1.0;
-    let k_hi = ((plan.c_max - c_lo) / plan.spacing - 0.5).ceil() + 1.0;
+    let k_lo = ((plan.c_max - c_hi) / plan.spacing - 0.5 - 1e-6).ceil();
+    let k_hi = ((plan.c_max - c_lo) / plan.spacing - 0.5 + 1e-6).floor();
+    if k_hi < k_lo {
+        return None;
+    }
     if k_hi < 0.0 || k_lo > n - 1.0 {
         return None;
     }
