@@ -1503,6 +1503,11 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
+        // Whether the passes take the sample at voxel index `v`, and
+        // whether a span holds column `x`.
+        let takes = |ctx: &Ctx<'_>, v: DVec3| ctx.owns_voxel(v) && ctx.density_voxel(v).is_some();
+        let within =
+            |span: Option<(usize, usize)>, x: usize| span.is_some_and(|(a, z)| a <= x && x <= z);
         let (mut taken, mut visited, mut all) = (0u64, 0u64, 0u64);
         for case in 0..10 {
             let dims = [
@@ -1572,15 +1577,11 @@ mod tests {
                         if !(t > 0.0 && t < f64::INFINITY) {
                             continue;
                         }
-                        let v = (plan.eye + t * dir) * ctx.scale + ctx.offset;
-                        if !ctx.owns_voxel(v) || ctx.density_voxel(v).is_none() {
-                            continue;
+                        if takes(&ctx, (plan.eye + t * dir) * ctx.scale + ctx.offset) {
+                            taken += 1;
+                            let inside = within(span, x);
+                            assert!(inside, "case {case}: pixel ({x}, {y}) of slice {k}");
                         }
-                        taken += 1;
-                        assert!(
-                            span.is_some_and(|(a, z)| a <= x && x <= z),
-                            "case {case}: pixel ({x}, {y}) of slice {k} is outside {span:?}"
-                        );
                     }
                 }
                 let g = ctx.light_geometry(k, c, &ctx.polygon(c));
@@ -1590,15 +1591,11 @@ mod tests {
                     all += res as u64;
                     let base = g.origin + j as f64 * g.step_j;
                     for i in 0..res {
-                        let v = base + i as f64 * g.step_i;
-                        if !ctx.owns_voxel(v) || ctx.density_voxel(v).is_none() {
-                            continue;
+                        if takes(&ctx, base + i as f64 * g.step_i) {
+                            taken += 1;
+                            let inside = within(span, i);
+                            assert!(inside, "case {case}: texel ({i}, {j}) of slice {k}");
                         }
-                        taken += 1;
-                        assert!(
-                            span.is_some_and(|(a, z)| a <= i && i <= z),
-                            "case {case}: texel ({i}, {j}) of slice {k} is outside {span:?}"
-                        );
                     }
                 }
             }
