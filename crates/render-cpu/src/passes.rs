@@ -722,7 +722,7 @@ impl<'a> Ctx<'a> {
                 };
                 light.t[b.y0 * r..(b.y1 + 1) * r]
                     .par_chunks_mut(r)
-                    .with_min_len(rows_per_task(b.y1 + 1 - b.y0))
+                    .with_max_len(rows_per_task(b.y1 + 1 - b.y0))
                     .enumerate()
                     .map(|(dj, row)| update(b.y0 + dj, row))
                     .sum()
@@ -738,7 +738,7 @@ impl<'a> Ctx<'a> {
                 let count = light.t[y0 * r..(y1 + 1) * r]
                     .par_chunks_mut(r)
                     .zip(touched.cols[y0..=y1].par_iter_mut())
-                    .with_min_len(rows_per_task(y1 + 1 - y0))
+                    .with_max_len(rows_per_task(y1 + 1 - y0))
                     .enumerate()
                     .map(|(dj, (row, cols))| {
                         let j = y0 + dj;
@@ -870,7 +870,7 @@ impl<'a> Ctx<'a> {
         let ptrs = &ptrs;
         let count: u64 = changed.cols[y0..=y1]
             .par_iter_mut()
-            .with_min_len(rows_per_task(y1 + 1 - y0))
+            .with_max_len(rows_per_task(y1 + 1 - y0))
             .enumerate()
             .map(|(dj, cols)| {
                 let j = y0 + dj;
@@ -1302,7 +1302,7 @@ fn render_pass_on_worker(
             let rows = &mut acc[4 * (y0 - rect.y) * rect.w..4 * (y1 - rect.y + 1) * rect.w];
             let count: u64 = rows
                 .par_chunks_mut(4 * rect.w)
-                .with_min_len(rows_per_task(y1 + 1 - y0))
+                .with_max_len(rows_per_task(y1 + 1 - y0))
                 .enumerate()
                 .map(|(dy, row)| {
                     let y = y0 + dy;
@@ -1386,9 +1386,14 @@ static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 });
 
-/// Rows per parallel task: sixteen tasks per thread, so a slice costs one
-/// fork-join of a few dozen tasks (few enough to be cheap, enough to
-/// balance rows of unequal cost) rather than one per row.
+/// Rows per parallel task at most: sixteen tasks per thread, so a slice
+/// costs one fork-join of a few dozen tasks (few enough to be cheap,
+/// enough to balance rows of unequal cost) rather than one per row. The
+/// row iterators take it as their *largest* piece (`with_max_len`), so
+/// they split into such tasks up front: as a smallest piece, rayon split
+/// on demand, and a thread that ran out of work often found none to
+/// steal while the other finished a large piece (7–9 % of the two
+/// threads' time in the block loop went idle).
 fn rows_per_task(rows: usize) -> usize {
     rows.div_ceil(16 * rayon::current_num_threads()).max(1)
 }
