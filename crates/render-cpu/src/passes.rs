@@ -1119,12 +1119,25 @@ fn render_pass_on_worker(
     light: LightBuffer,
     opts: Options,
 ) -> (Framelet, PassStats, Vec<(usize, LightBuffer)>) {
+    let rect = screen_rect(plan, region);
+    // Nothing to draw: return before the set-up below (the context's
+    // spans, the eye buffer cleared, the light buffers copied).
+    let slices = region.slice_range(plan.slices);
+    if rect.area() == 0 || slices.is_empty() {
+        return (
+            Framelet {
+                rect,
+                pixels: Vec::new(),
+            },
+            PassStats { samples: 0 },
+            Vec::new(),
+        );
+    }
     let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
         ctx.eye_stop = 2.0;
     }
-    let rect = screen_rect(plan, region);
     let res = light.res;
     let block = block_size(res);
     let n = 2 * block;
@@ -1158,18 +1171,6 @@ fn render_pass_on_worker(
         },
     );
     let eye_h = plan.eye.dot(plan.h);
-    let slices = region.slice_range(plan.slices);
-    if rect.area() == 0 || slices.is_empty() {
-        let samples = ctx.samples.load(Ordering::Relaxed);
-        return (
-            Framelet {
-                rect,
-                pixels: Vec::new(),
-            },
-            PassStats { samples },
-            Vec::new(),
-        );
-    }
     // The light buffers T_j in a ring, T_j in slot (j − first) mod n; each
     // slot starts as T_first. The light update of slice k writes T_{k+1}
     // from T_k. The eye pass draws a block of slices [k0, k1) with
