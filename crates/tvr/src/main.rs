@@ -511,6 +511,7 @@ fn cmd_bench(
             "ms_min": lo,
             "ms_max": hi,
             "samples_per_second": sps,
+            "samples_per_frame": samples / frames as f64,
             "width": scene.camera.width,
             "height": scene.camera.height,
             "slices": data.slices,
@@ -550,7 +551,11 @@ fn cmd_bench(
             "  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}",
             1e3 / med
         );
-        println!("  {:.1} M samples/s", sps / 1e6);
+        println!(
+            "  {:.1} M samples/s, {:.2} M samples a frame",
+            sps / 1e6,
+            samples / frames as f64 / 1e6
+        );
         println!("  passes (median ms, slowest rank): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
         println!("  bytes sent per frame (most by one rank): {bytes_med:.0}");
         println!("  peak memory per rank (KiB): {peak_kib:?}");

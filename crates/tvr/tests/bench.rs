@@ -1,0 +1,32 @@
+//! `tvr bench --json` counts the samples a frame evaluates: the count
+//! does not depend on the thread count, and it stays below what the
+//! passes would take without skipping (every pixel and every light texel
+//! on every slice).
+
+use std::process::Command;
+
+/// `samples_per_frame` from `tvr bench --json` on a small synthetic scene.
+fn samples_per_frame(threads: &str) -> f64 {
+    let o = Command::new(env!("CARGO_BIN_EXE_tvr"))
+        .args(["bench", "synthetic:40x36x32", "--frames", "3", "--json"])
+        .args(["--width", "64", "--height", "48", "--slices", "50"])
+        .args(["--shadow-res", "32", "--threads", threads])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let key = "\"samples_per_frame\": ";
+    let start = text.find(key).expect("samples_per_frame in the JSON") + key.len();
+    let end = start + text[start..].find([',', '\n']).unwrap();
+    text[start..end].trim().parse().unwrap()
+}
+
+#[test]
+fn bench_counts_the_same_samples_on_any_thread_count() {
+    let (one, two) = (samples_per_frame("1"), samples_per_frame("2"));
+    eprintln!("samples a frame: {one} on 1 thread, {two} on 2");
+    assert_eq!(one, two);
+    // Without skipping: every pixel and every texel on every slice.
+    let all = ((64 * 48 + 32 * 32) * 50) as f64;
+    assert!(one > 0.01 * all && one < all, "{one} of at most {all}");
+}
