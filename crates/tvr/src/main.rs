@@ -484,6 +484,7 @@ fn cmd_bench(
     );
     let med = median(&mut ms);
     let sps = samples / total_s;
+    let per_frame = samples / frames as f64;
     let threads = rayon::current_num_threads();
     let [p1, p2, p3] = passes.each_mut().map(|p| median(p));
     let bytes_med = median(&mut bytes);
@@ -511,7 +512,7 @@ fn cmd_bench(
             "ms_min": lo,
             "ms_max": hi,
             "samples_per_second": sps,
-            "samples_per_frame": samples / frames as f64,
+            "samples_per_frame": per_frame,
             "width": scene.camera.width,
             "height": scene.camera.height,
             "slices": data.slices,
@@ -554,7 +555,7 @@ fn cmd_bench(
         println!(
             "  {:.1} M samples/s, {:.2} M samples a frame",
             sps / 1e6,
-            samples / frames as f64 / 1e6
+            per_frame / 1e6
         );
         println!("  passes (median ms, slowest rank): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
         println!("  bytes sent per frame (most by one rank): {bytes_med:.0}");
