@@ -14,11 +14,10 @@ fn samples_per_frame(threads: &str) -> f64 {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = String::from_utf8_lossy(&o.stdout);
-    let key = "\"samples_per_frame\": ";
-    let start = text.find(key).expect("samples_per_frame in the JSON") + key.len();
-    let end = start + text[start..].find([',', '\n']).unwrap();
-    text[start..end].trim().parse().unwrap()
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    json["samples_per_frame"]
+        .as_f64()
+        .expect("samples_per_frame in the JSON")
 }
 
 #[test]
