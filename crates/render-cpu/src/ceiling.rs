@@ -2,8 +2,8 @@
 //! per second from a density grid, taken the way the passes take them
 //! (oblique planes of samples, one plane after another, in voxel units),
 //! with the same sampler, voxel type (`f32` densities) and run-time choice
-//! of instruction set (the AVX-512 sampler on the bricked copy where the
-//! CPU has it, else the AVX2 gather sampler). The renderer's samples per
+//! of instruction set (the AVX-512 or else the AVX2 sampler, on the
+//! bricked copy of 16-bit voxels as the passes read the CT and MRI sets). The renderer's samples per
 //! second are quoted as a fraction of it.
 
 use crate::field::Field;
@@ -32,8 +32,8 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
         minmax: None,
         bricks: None,
     };
-    // The passes' AVX-512 sampler reads the bricked copy, as in a frame.
-    let bricks = (crate::Simd::Avx512.available() == crate::Simd::Avx512)
+    // The passes' vector samplers read the bricked copy, as in a frame.
+    let bricks = (crate::Simd::Avx512.available() > crate::Simd::Scalar)
         .then(|| crate::field::Bricks::new(&field, Some(LEVELS)));
     let field = match &bricks {
         Some(b) => field.with_bricks(b),
@@ -111,11 +111,18 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usi
             step: DVec3::ZERO,
             exponent: 0.0,
         };
-        if k.has_bricks() && k.fits512() {
-            // SAFETY: the bricked copy is only made where the CPU has
-            // AVX-512 F and VL, and the indices fit.
+        let level = crate::Simd::Avx512.available();
+        if k.has_bricks() && k.fits512() && level == crate::Simd::Avx512 {
+            // SAFETY: the CPU has AVX-512 F and VL, and the indices fit.
             return rows(n, count, thread, |first, step| unsafe {
                 crate::simd512::sample_row(&k, first, step, n)
+            });
+        }
+        if k.has_bricks() && k.fits256() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above), and
+            // the indices fit.
+            return rows(n, count, thread, |first, step| unsafe {
+                crate::simd256::sample_row(&k, first, step, n)
             });
         }
         if k.fits() {

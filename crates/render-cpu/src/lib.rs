@@ -23,6 +23,7 @@ mod light;
 mod passes;
 pub mod reference;
 mod simd;
+mod simd256;
 mod simd512;
 mod spans;
 

@@ -355,6 +355,11 @@ impl<'a> Ctx<'a> {
                 // and the indices fit.
                 return unsafe { crate::simd512::light_row(&kernel, &t.fine, row, x0, x1) };
             }
+            if kernel.fits256() && self.level == Simd::Avx2 {
+                // SAFETY: the CPU has AVX2 and FMA (`level` says so), and
+                // the indices fit.
+                return unsafe { crate::simd256::light_row(&kernel, &t.fine, row, x0, x1) };
+            }
             if kernel.fits() {
                 let mut tail = |r: &mut [f64], a: usize, b: usize| {
                     // SAFETY: the CPU has AVX2 and FMA (checked at run time).
@@ -468,29 +473,34 @@ impl<'a> Ctx<'a> {
         eye_h: f64,
     ) -> u64 {
         #[cfg(target_arch = "x86_64")]
-        if let Some(t) = self.simd.as_ref().filter(|_| self.level == Simd::Avx512) {
+        if let Some(t) = self.simd.as_ref().filter(|_| list.len() <= MAX_BLOCK) {
             let e = self.eye_kernel(t, ray, list.first().map_or(0.0, |l| l.0), eye_h, light(0));
-            if e.k.fits512() && list.len() <= MAX_BLOCK {
-                let mut slices = [crate::simd512::BlockSlice {
-                    plane: 0.0,
-                    light: &[],
-                    x0: 1,
-                    x1: 0,
-                }; MAX_BLOCK];
-                for (j, &(c, x0, x1)) in list.iter().enumerate() {
-                    slices[j] = crate::simd512::BlockSlice {
-                        plane: c - eye_h,
-                        light: &light(j).t,
-                        x0,
-                        x1,
-                    };
-                }
-                // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
-                // the indices fit and the block is no longer than the
-                // kernel takes (both checked just above).
-                return unsafe {
-                    crate::simd512::eye_block(&e, &t.fine, px, &slices[..list.len()])
+            let mut slices = [crate::simd512::BlockSlice {
+                plane: 0.0,
+                light: &[],
+                x0: 1,
+                x1: 0,
+            }; MAX_BLOCK];
+            for (j, &(c, x0, x1)) in list.iter().enumerate() {
+                slices[j] = crate::simd512::BlockSlice {
+                    plane: c - eye_h,
+                    light: &light(j).t,
+                    x0,
+                    x1,
                 };
+            }
+            let slices = &slices[..list.len()];
+            // SAFETY: the CPU has the kernel's instructions (`level` says
+            // so), the indices fit and the block is no longer than the
+            // kernels take (both checked here).
+            match self.level {
+                Simd::Avx512 if e.k.fits512() => {
+                    return unsafe { crate::simd512::eye_block(&e, &t.fine, px, slices) };
+                }
+                Simd::Avx2 if e.k.fits256() => {
+                    return unsafe { crate::simd256::eye_block(&e, &t.fine, px, slices) };
+                }
+                _ => {}
             }
         }
         list.iter()
@@ -804,13 +814,17 @@ impl<'a> Ctx<'a> {
     }
 
     /// Whether the light updates may run a block of slices per row visit:
-    /// the AVX-512 kernels, and no blur between slices.
+    /// the vector kernels, and no blur between slices.
     fn light_blocks(&self) -> bool {
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = &self.simd {
-            return self.level == Simd::Avx512
-                && self.shading.scattering == 0.0
-                && self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0).fits512();
+            let k = self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0);
+            let fits = match self.level {
+                Simd::Avx512 => k.fits512(),
+                Simd::Avx2 => k.fits256(),
+                Simd::Scalar => false,
+            };
+            return fits && self.shading.scattering == 0.0;
         }
         false
     }
@@ -908,19 +922,17 @@ impl<'a> Ctx<'a> {
                 for (o, &p) in out_rows.iter_mut().zip(&ptrs.0) {
                     *o = unsafe { std::slice::from_raw_parts_mut(p.add(j * r), r) };
                 }
-                // SAFETY: the CPU has AVX-512 F and VL and the indices fit
-                // (`light_blocks`), and the block is no longer than the
-                // kernel takes.
+                // SAFETY: the CPU has AVX-512 F and VL, or AVX2 and FMA,
+                // as `level` says, the indices fit (`light_blocks`), and
+                // the block is no longer than the kernels take.
+                let (src_row, outs) = (&src.t[j * r..(j + 1) * r], &mut out_rows[..geos.len()]);
+                let list = &list[..geos.len()];
                 unsafe {
-                    crate::simd512::light_block(
-                        &kernel,
-                        &t.fine,
-                        &src.t[j * r..(j + 1) * r],
-                        &mut out_rows[..geos.len()],
-                        a,
-                        z,
-                        &list[..geos.len()],
-                    )
+                    if self.level == Simd::Avx512 {
+                        crate::simd512::light_block(&kernel, &t.fine, src_row, outs, a, z, list)
+                    } else {
+                        crate::simd256::light_block(&kernel, &t.fine, src_row, outs, a, z, list)
+                    }
                 }
             })
             .sum();

@@ -82,7 +82,11 @@ impl LightKernel<'_> {
     /// Densities at four voxel indices `v` for the lanes of `mask`, and the
     /// mask less the lanes in empty bricks; `None` when no lane is left.
     #[inline(always)]
-    unsafe fn density4(&self, v: [__m256d; 3], mut mask: __m256d) -> Option<(__m256d, __m256d)> {
+    pub(crate) unsafe fn density4(
+        &self,
+        v: [__m256d; 3],
+        mut mask: __m256d,
+    ) -> Option<(__m256d, __m256d)> {
         let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
         let (ix, sx, fx) = axis(v[0], self.global[0], self.origin[0], self.dims[0]);
         let (iy, sy, fy) = axis(v[1], self.global[1], self.origin[1], self.dims[1]);
@@ -174,7 +178,7 @@ unsafe fn splat(x: f64) -> __m256d {
 /// `(1 − A)^e` for four opacities, as `2^(e·log2(1 − A))` with the scalar
 /// code's polynomials (0 where `1 − A ≤ 0`).
 #[inline(always)]
-unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
+pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let x = _mm256_sub_pd(splat(1.0), a);
     let positive = _mm256_cmp_pd(x, splat(0.0), _CMP_GT_OQ);
     let x = _mm256_blendv_pd(splat(1.0), x, positive);
@@ -227,7 +231,7 @@ unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
 
 /// Lanes of a 4 × f64 mask as an `i32` mask of 4 lanes.
 #[inline(always)]
-unsafe fn narrow(mask: __m256d) -> __m128i {
+pub(crate) unsafe fn narrow(mask: __m256d) -> __m128i {
     let m = _mm256_castpd_si256(mask);
     let packed = _mm256_permutevar8x32_epi32(m, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
     _mm256_castsi256_si128(packed)

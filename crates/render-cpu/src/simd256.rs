@@ -1,0 +1,648 @@
+//! The row loops on AVX2 + FMA, for CPUs without AVX-512 (AMD Zen 1–3,
+//! Intel client cores): [`eye_block`], [`light_block`] and [`light_row`]
+//! of [`crate::simd512`], four samples per step in double precision, the
+//! same arithmetic up to rounding. Masks are vector lanes (all bits set)
+//! in registers and 4-bit masks in the stage arrays; masked gathers load
+//! nothing for inactive lanes, as on AVX-512. The voxels come from the
+//! bricked copy ([`crate::Bricks`]) by four gathers of voxel pairs a
+//! sample where there is one, else by the eight gathers of
+//! [`crate::simd`]'s row sampler; the curves' segments by the fine
+//! binning's two lookups ([`crate::classify::Fine`]).
+
+#![cfg(target_arch = "x86_64")]
+
+use std::arch::x86_64::*;
+use std::mem::MaybeUninit;
+
+use crate::classify::Fine;
+use crate::field::{APRON, BRICK};
+use crate::passes::{Pixels, MAX_BLOCK};
+use crate::simd::{narrow, transmit4, EyeRow, LightKernel};
+use crate::simd512::{BlockSlice, LightSlice};
+
+#[inline(always)]
+unsafe fn sp(x: f64) -> __m256d {
+    _mm256_set1_pd(x)
+}
+
+/// Lanes of 4-bit mask `b` as a vector mask.
+#[inline(always)]
+unsafe fn expand(b: u8) -> __m256d {
+    let bits = _mm256_setr_epi64x(1, 2, 4, 8);
+    let set = _mm256_and_si256(_mm256_set1_epi64x(b as i64), bits);
+    _mm256_castsi256_pd(_mm256_cmpeq_epi64(set, bits))
+}
+
+/// A vector mask as a 4-bit mask.
+#[inline(always)]
+unsafe fn bits(m: __m256d) -> u8 {
+    _mm256_movemask_pd(m) as u8
+}
+
+/// `a` in the lanes of `m`, else 0.
+#[inline(always)]
+unsafe fn and(m: __m256d, a: __m256d) -> __m256d {
+    _mm256_and_pd(m, a)
+}
+
+/// Lanes of `m` where `a op b`.
+#[inline(always)]
+unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
+    _mm256_and_pd(m, _mm256_cmp_pd::<OP>(a, b))
+}
+
+/// Lanes `0..n` of four (`n ≥ 4`: all).
+#[inline(always)]
+fn first(n: usize) -> u8 {
+    if n >= 4 {
+        0xf
+    } else {
+        ((1u32 << n) - 1) as u8
+    }
+}
+
+/// `i, i + 1, i + 2, i + 3` as `f64` lanes.
+#[inline(always)]
+unsafe fn iota(i: usize) -> __m256d {
+    _mm256_add_pd(sp(i as f64), _mm256_setr_pd(0., 1., 2., 3.))
+}
+
+/// Four `f64` at `p` in the lanes of `m` (the others 0, and not read).
+#[inline(always)]
+unsafe fn load(m: u8, p: *const f64) -> __m256d {
+    if m == 0xf {
+        _mm256_loadu_pd(p)
+    } else {
+        _mm256_maskload_pd(p, _mm256_castpd_si256(expand(m)))
+    }
+}
+
+/// `v` into the lanes of `m` at `p` (the others not written).
+#[inline(always)]
+unsafe fn store(m: u8, p: *mut f64, v: __m256d) {
+    if m == 0xf {
+        _mm256_storeu_pd(p, v)
+    } else {
+        _mm256_maskstore_pd(p, _mm256_castpd_si256(expand(m)), v)
+    }
+}
+
+/// Lanes of the four pixels from `i` that lie in `x0..=x1`.
+#[inline(always)]
+fn span_lanes(i: usize, x0: usize, x1: usize) -> u8 {
+    if x0 > x1 || x1 < i || x0 > i + 3 {
+        return 0;
+    }
+    let lo = x0.saturating_sub(i);
+    let hi = (x1 - i).min(3);
+    (((1u32 << (hi + 1)) - 1) & !((1u32 << lo) - 1)) as u8
+}
+
+/// `a + f·(b − a)` in four lanes.
+#[inline(always)]
+unsafe fn lerp(a: __m256d, b: __m256d, f: __m256d) -> __m256d {
+    _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a)
+}
+
+/// Four `u16` voxel pairs `(x, x + 1)` gathered as 32-bit elements at
+/// `data + idx` (lanes of `m`), interpolated at fractions `fx`.
+#[inline(always)]
+unsafe fn pairs16(data: &[u16], idx: __m128i, m: __m128i, fx: __m256d) -> __m256d {
+    let q = _mm_mask_i32gather_epi32::<2>(_mm_setzero_si128(), data.as_ptr() as *const i32, idx, m);
+    let lo = _mm256_cvtepi32_pd(_mm_and_si128(q, _mm_set1_epi32(0xffff)));
+    let hi = _mm256_cvtepi32_pd(_mm_srli_epi32::<16>(q));
+    lerp(lo, hi, fx)
+}
+
+/// Four `f32` voxel pairs gathered as 64-bit elements, likewise.
+#[inline(always)]
+unsafe fn pairs32(data: &[f32], idx: __m128i, m: __m256d, fx: __m256d) -> __m256d {
+    let q = _mm256_mask_i32gather_epi64::<4>(
+        _mm256_setzero_si256(),
+        data.as_ptr() as *const i64,
+        idx,
+        _mm256_castpd_si256(m),
+    );
+    // Even 32-bit elements (the lower voxels) to the low half.
+    let q = _mm256_permutevar8x32_epi32(q, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
+    let lo = _mm256_cvtps_pd(_mm_castsi128_ps(_mm256_castsi256_si128(q)));
+    let hi = _mm256_cvtps_pd(_mm_castsi128_ps(_mm256_extracti128_si256::<1>(q)));
+    lerp(lo, hi, fx)
+}
+
+/// Voxel index `v` along an axis to the held index of the lower neighbour
+/// and the fraction, as `crate::simd512`'s `brick_axis` (only for owned
+/// lanes; the gathers load nothing for the others).
+#[inline(always)]
+unsafe fn brick_axis(v: __m256d, origin: usize) -> (__m256d, __m256d) {
+    let fl = _mm256_floor_pd(v);
+    let frac = and(
+        _mm256_cmp_pd::<_CMP_GE_OQ>(fl, sp(0.0)),
+        _mm256_sub_pd(v, fl),
+    );
+    let held = _mm256_sub_pd(_mm256_max_pd(fl, sp(0.0)), sp(origin as f64));
+    (held, frac)
+}
+
+/// A held index to its brick and its place in the brick, `(⌊i/B⌋, i mod B)`,
+/// exact in `f64`.
+#[inline(always)]
+unsafe fn split_brick(held: __m256d) -> (__m256d, __m256d) {
+    let b = _mm256_floor_pd(_mm256_mul_pd(held, sp(1.0 / BRICK as f64)));
+    (b, _mm256_fnmadd_pd(b, sp(BRICK as f64), held))
+}
+
+impl LightKernel<'_> {
+    /// Whether these kernels can sample the held grid (32-bit indices).
+    pub fn fits256(&self) -> bool {
+        self.fits() && self.bricked.len() < (1 << 31) && self.bricked16.len() < (1 << 31)
+    }
+
+    /// Densities at four voxel indices `v` for the lanes of `m` the region
+    /// owns outside empty bricks, and those lanes (all clear: none left).
+    #[inline(always)]
+    unsafe fn owned_density(&self, v: [__m256d; 3], mut m: __m256d) -> (__m256d, __m256d) {
+        for (a, &va) in v.iter().enumerate() {
+            m = cmp::<_CMP_GE_OQ>(m, va, sp(self.vlo[a]));
+            m = if self.closed[a] {
+                cmp::<_CMP_LE_OQ>(m, va, sp(self.vhi[a]))
+            } else {
+                cmp::<_CMP_LT_OQ>(m, va, sp(self.vhi[a]))
+            };
+        }
+        if bits(m) == 0 {
+            return (sp(0.0), m);
+        }
+        if self.has_bricks() {
+            return self.bricked_density(v, m);
+        }
+        match self.density4(v, m) {
+            Some(r) => r,
+            None => (sp(0.0), _mm256_setzero_pd()),
+        }
+    }
+
+    /// [`Self::owned_density`] from the bricked copy, for owned lanes `m`
+    /// (indices formed in `f64`, exact, and converted once).
+    #[inline(always)]
+    unsafe fn bricked_density(&self, v: [__m256d; 3], m: __m256d) -> (__m256d, __m256d) {
+        let axis = |a: usize| brick_axis(v[a], self.origin[a]);
+        let ((hx, fx), (hy, fy), (hz, fz)) = (axis(0), axis(1), axis(2));
+        let ((bx, lx), (by, ly), (bz, lz)) = (split_brick(hx), split_brick(hy), split_brick(hz));
+        let (nbx, nby) = (self.bricks[0] as f64, self.bricks[1] as f64);
+        let brick = _mm256_fmadd_pd(_mm256_fmadd_pd(bz, sp(nby), by), sp(nbx), bx);
+        let m32 = narrow(m);
+        let mut full = m;
+        if !self.empty.is_empty() {
+            let e = _mm_mask_i32gather_epi32::<4>(
+                _mm_setzero_si128(),
+                self.empty.as_ptr(),
+                _mm256_cvttpd_epi32(brick),
+                m32,
+            );
+            let clear = _mm256_cvtepi32_epi64(_mm_cmpeq_epi32(e, _mm_setzero_si128()));
+            full = _mm256_and_pd(m, _mm256_castsi256_pd(clear));
+            // Groups wholly in empty bricks skip their voxel reads.
+            if bits(full) == 0 {
+                return (sp(0.0), full);
+            }
+        }
+        const A: i32 = APRON as i32;
+        let a = A as f64;
+        let local = _mm256_fmadd_pd(lz, sp(a * a), _mm256_fmadd_pd(ly, sp(a), lx));
+        let base = _mm256_cvttpd_epi32(_mm256_fmadd_pd(brick, sp(a * a * a), local));
+        let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
+        let (i00, i10, i01, i11) = (base, at(A), at(A * A), at(A * A + A));
+        if !self.bricked16.is_empty() {
+            // Four gathers of u16 pairs (x, x + 1), and q/levels at the end.
+            let d = &self.bricked16;
+            let (c00, c10) = (pairs16(d, i00, m32, fx), pairs16(d, i10, m32, fx));
+            let (c01, c11) = (pairs16(d, i01, m32, fx), pairs16(d, i11, m32, fx));
+            let q = lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+            return (_mm256_mul_pd(q, sp(self.inv_levels)), full);
+        }
+        let d = &self.bricked;
+        let (c00, c10) = (pairs32(d, i00, m, fx), pairs32(d, i10, m, fx));
+        let (c01, c11) = (pairs32(d, i01, m, fx), pairs32(d, i11, m, fx));
+        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
+    }
+}
+
+/// Lanes of `m` whose density `d` may have non-zero opacity (outside the
+/// curves' end runs of zero opacity).
+#[inline(always)]
+unsafe fn may_show(f: &Fine, d: __m256d, m: __m256d) -> __m256d {
+    let m = cmp::<_CMP_GE_OQ>(m, d, sp(f.zero_below));
+    cmp::<_CMP_LT_OQ>(m, d, sp(f.zero_above))
+}
+
+/// The curve segment of four densities (lanes of `m`), by the fine
+/// binning: `start + (d ≥ next)`, then on through `ends` where a bin holds
+/// several starts.
+#[inline(always)]
+unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> __m128i {
+    let top = f.bins as f64 - 1.0;
+    // `max` gives its second operand for NaN, so every index is in range.
+    let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
+        _mm256_max_pd(_mm256_mul_pd(d, sp(f.bins as f64)), sp(0.0)),
+        sp(top),
+    ));
+    let m32 = narrow(m);
+    let start = _mm_mask_i32gather_epi32::<4>(_mm_setzero_si128(), f.start.as_ptr(), bin, m32);
+    let next = _mm256_mask_i32gather_pd::<8>(sp(0.0), f.next.as_ptr(), bin, m);
+    // Lanes are −1 where set: subtracting them adds one.
+    let mut s = _mm_sub_epi32(start, narrow(cmp::<_CMP_GE_OQ>(m, d, next)));
+    if !f.exact {
+        loop {
+            let end = _mm256_mask_i32gather_pd::<8>(sp(f64::INFINITY), f.ends.as_ptr(), s, m);
+            let up = cmp::<_CMP_GE_OQ>(m, d, end);
+            if bits(up) == 0 {
+                break;
+            }
+            s = _mm_sub_epi32(s, narrow(up));
+        }
+    }
+    s
+}
+
+/// Channel `c` of the curves at densities `d` in segments `s` (lanes of `m`).
+#[inline(always)]
+unsafe fn channel(f: &Fine, c: usize, s: __m128i, d: __m256d, m: __m256d) -> __m256d {
+    _mm256_fmadd_pd(
+        _mm256_mask_i32gather_pd::<8>(sp(0.0), f.slope[c].as_ptr(), s, m),
+        d,
+        _mm256_mask_i32gather_pd::<8>(sp(0.0), f.c0[c].as_ptr(), s, m),
+    )
+}
+
+/// Texels [`light_row`] takes in one go: first the densities of all of
+/// them (many independent gathers in flight), then the rest.
+const CHUNK: usize = 256;
+
+/// The light row `x0..=x1` of `row`, four texels a step, as
+/// [`crate::simd512::light_row`]: texel `i`'s sample at voxel index
+/// `base + i·step` updates `T ← T·(1 − α')`. Returns the samples evaluated.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `k.fits256()`.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn light_row(
+    k: &LightKernel<'_>,
+    f: &Fine,
+    row: &mut [f64],
+    x0: usize,
+    x1: usize,
+) -> u64 {
+    assert!(x1 < row.len() || x0 > x1);
+    let (base, step) = (k.base, k.step);
+    let e = sp(k.exponent);
+    let mut n = 0u64;
+    let mut dens = [MaybeUninit::<__m256d>::uninit(); CHUNK / 4];
+    let mut masks = [0u8; CHUNK / 4];
+    let mut c0 = x0;
+    while c0 <= x1 {
+        let c1 = x1.min(c0 + CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(4);
+        for g in 0..groups {
+            let i = c0 + 4 * g;
+            let lanes = first(c1 + 1 - i);
+            let iv = iota(i);
+            let v = [
+                _mm256_fmadd_pd(iv, sp(step.x), sp(base.x)),
+                _mm256_fmadd_pd(iv, sp(step.y), sp(base.y)),
+                _mm256_fmadd_pd(iv, sp(step.z), sp(base.z)),
+            ];
+            let t = load(lanes, row.as_ptr().add(i));
+            let m = cmp::<_CMP_GE_OQ>(expand(lanes), t, sp(k.stop));
+            let (d, m) = k.owned_density(v, m);
+            dens[g].write(d);
+            n += bits(m).count_ones() as u64;
+            masks[g] = bits(may_show(f, d, m));
+        }
+        for g in 0..groups {
+            if masks[g] == 0 {
+                continue;
+            }
+            let m = expand(masks[g]);
+            // SAFETY: written in the first loop for every group.
+            let d = dens[g].assume_init();
+            let s = segment(f, d, m);
+            let alpha = channel(f, 3, s, d, m);
+            let opaque = cmp::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+            if bits(opaque) != 0 {
+                // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                let tptr = row.as_mut_ptr().add(c0 + 4 * g);
+                let ob = bits(opaque);
+                let t = load(ob, tptr);
+                let upd = _mm256_mul_pd(t, transmit4(alpha, e));
+                store(ob, tptr, upd);
+            }
+        }
+        c0 = c1 + 1;
+    }
+    n
+}
+
+/// Pixels or texels one step of the block kernels takes over all slices.
+const BLOCK_CHUNK: usize = 64;
+/// Groups of four in a step.
+const G: usize = BLOCK_CHUNK / 4;
+
+/// Light updates of a block of slices over texels `a..=z` of one row, as
+/// [`crate::simd512::light_block`]: from `T_k` in `src`, `T_{k+s+1}` into
+/// `outs[s]` over all of `a..=z`, four texels a step. Returns the samples
+/// evaluated.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `k.fits256()`.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn light_block(
+    k: &LightKernel<'_>,
+    f: &Fine,
+    src: &[f64],
+    outs: &mut [&mut [f64]],
+    a: usize,
+    z: usize,
+    slices: &[LightSlice],
+) -> u64 {
+    assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
+    assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
+    let (step, e) = (k.step, sp(k.exponent));
+    let mut n = 0u64;
+    let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
+    let mut masks = [[0u8; MAX_BLOCK]; G];
+    let mut c0 = a;
+    while c0 <= z {
+        let c1 = z.min(c0 + BLOCK_CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(4);
+        for g in 0..groups {
+            let i = c0 + 4 * g;
+            let lanes = first(c1 + 1 - i);
+            masks[g] = [0; MAX_BLOCK];
+            // Texels stopped before the block; those stopped within it
+            // are left alone in the second stage.
+            let t = load(lanes, src.as_ptr().add(i));
+            let live = cmp::<_CMP_GE_OQ>(expand(lanes), t, sp(k.stop));
+            let live = bits(live);
+            if live == 0 {
+                continue;
+            }
+            let iv = iota(i);
+            for (j, sl) in slices.iter().enumerate() {
+                let m = live & span_lanes(i, sl.x0, sl.x1);
+                if m == 0 {
+                    continue;
+                }
+                let v = [
+                    _mm256_fmadd_pd(iv, sp(step.x), sp(sl.base.x)),
+                    _mm256_fmadd_pd(iv, sp(step.y), sp(sl.base.y)),
+                    _mm256_fmadd_pd(iv, sp(step.z), sp(sl.base.z)),
+                ];
+                let (d, m) = k.owned_density(v, expand(m));
+                n += bits(m).count_ones() as u64;
+                dens[g][j].write(d);
+                masks[g][j] = bits(may_show(f, d, m));
+            }
+        }
+        for g in 0..groups {
+            let i = c0 + 4 * g;
+            let lanes = first(c1 + 1 - i);
+            let mut t = load(lanes, src.as_ptr().add(i));
+            for (j, out) in outs.iter_mut().enumerate() {
+                let m = masks[g][j];
+                if m != 0 {
+                    let m = cmp::<_CMP_GE_OQ>(expand(m), t, sp(k.stop));
+                    // SAFETY: written in the first loop wherever the mask is set.
+                    let d = dens[g][j].assume_init();
+                    let s = segment(f, d, m);
+                    let alpha = channel(f, 3, s, d, m);
+                    let opaque = cmp::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+                    if bits(opaque) != 0 {
+                        // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                        let upd = _mm256_mul_pd(t, transmit4(alpha, e));
+                        t = _mm256_blendv_pd(t, upd, opaque);
+                    }
+                }
+                store(lanes, out.as_mut_ptr().add(i), t);
+            }
+        }
+        c0 = c1 + 1;
+    }
+    n
+}
+
+/// Draws slice planes into an eye-buffer row, four pixels a step, each
+/// pixel taking the slices in order, as [`crate::simd512::eye_block`].
+/// Returns the samples evaluated.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, `e.k.fits256()`, at most [`MAX_BLOCK`]
+/// slices, each light buffer `e.res²` texels.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn eye_block(
+    e: &EyeRow<'_>,
+    f: &Fine,
+    px: &mut Pixels<'_>,
+    slices: &[BlockSlice<'_>],
+) -> u64 {
+    let live = || slices.iter().filter(|s| s.x0 <= s.x1);
+    let (Some(x0), Some(x1)) = (live().map(|s| s.x0).min(), live().map(|s| s.x1).max()) else {
+        return 0;
+    };
+    assert!(px.fits(x0, x1) && slices.len() <= MAX_BLOCK);
+    assert!(slices.iter().all(|s| s.light.len() == e.res * e.res));
+    let k = &e.k;
+    let mut n = 0u64;
+    let r1 = e.res as f64 - 1.0;
+    let kk = e.res as f64 / (2.0 * e.half_width);
+    // As in the AVX-512 kernel: everything a row needs of the sample point
+    // p = eye + t·D, t = (c − eye·h)/(D·h), D = d0 + x·dx, is A + t·(B + x·C).
+    let (d0, dx) = (e.ray.d0, e.ray.dx);
+    let (h0, hx) = (d0.dot(e.h), dx.dot(e.h));
+    let v0 = e.eye * e.scale + e.offset;
+    let (vd0, vdx) = (d0 * e.scale, dx * e.scale);
+    let texel = |ax: tvr_scene::DVec3| {
+        (
+            (e.eye.dot(ax) + e.half_width) * kk - 0.5,
+            kk * d0.dot(ax),
+            kk * dx.dot(ax),
+        )
+    };
+    let (tx, ty) = (texel(e.e_x), texel(e.e_y));
+    let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
+    let mut ts = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
+    let mut masks = [[0u8; MAX_BLOCK]; G];
+    let mut c0 = x0;
+    while c0 <= x1 {
+        let c1 = x1.min(c0 + BLOCK_CHUNK - 1);
+        let groups = (c1 + 1 - c0).div_ceil(4);
+        // Densities (and ray parameters) of every pixel and slice first.
+        for g in 0..groups {
+            let i = c0 + 4 * g;
+            let lanes = first(c1 + 1 - i);
+            masks[g] = [0; MAX_BLOCK];
+            let acc = load(lanes, px.alpha.as_ptr().add(i));
+            // Pixels done before the block; those done within it are
+            // stopped in the second stage.
+            let live = bits(cmp::<_CMP_LT_OQ>(expand(lanes), acc, sp(e.stop)));
+            if live == 0 {
+                continue;
+            }
+            let x = iota(i + e.ray.column);
+            let inv_dh = _mm256_div_pd(sp(1.0), _mm256_fmadd_pd(x, sp(hx), sp(h0)));
+            let along = |b: f64, c: f64| _mm256_fmadd_pd(x, sp(c), sp(b));
+            let dv = [
+                along(vd0.x, vdx.x),
+                along(vd0.y, vdx.y),
+                along(vd0.z, vdx.z),
+            ];
+            for (j, sl) in slices.iter().enumerate() {
+                let m = live & span_lanes(i, sl.x0, sl.x1);
+                if m == 0 {
+                    continue;
+                }
+                let t = _mm256_mul_pd(sp(sl.plane), inv_dh);
+                let m = cmp::<_CMP_GT_OQ>(expand(m), t, sp(0.0));
+                let m = cmp::<_CMP_LT_OQ>(m, t, sp(f64::INFINITY));
+                if bits(m) == 0 {
+                    continue;
+                }
+                let v = [
+                    _mm256_fmadd_pd(t, dv[0], sp(v0.x)),
+                    _mm256_fmadd_pd(t, dv[1], sp(v0.y)),
+                    _mm256_fmadd_pd(t, dv[2], sp(v0.z)),
+                ];
+                let (d, m) = k.owned_density(v, m);
+                n += bits(m).count_ones() as u64;
+                dens[g][j].write(d);
+                ts[g][j].write(t);
+                masks[g][j] = bits(may_show(f, d, m));
+            }
+        }
+        for g in 0..groups {
+            if masks[g].iter().all(|&m| m == 0) {
+                continue;
+            }
+            let at = c0 + 4 * g;
+            let lanes = first(c1 + 1 - at);
+            let x = iota(at + e.ray.column);
+            let exps = load(lanes, px.exps.as_ptr().add(at));
+            let planes = [
+                px.red.as_mut_ptr().add(at),
+                px.green.as_mut_ptr().add(at),
+                px.blue.as_mut_ptr().add(at),
+                px.alpha.as_mut_ptr().add(at),
+            ];
+            // The pixels' colour and alpha stay in registers over the slices.
+            let mut acc = planes.map(|p| load(lanes, p));
+            for (j, sl) in slices.iter().enumerate() {
+                let m = masks[g][j];
+                if m == 0 {
+                    continue;
+                }
+                // Stopped by an earlier slice of the block?
+                let m = cmp::<_CMP_LT_OQ>(expand(m), acc[3], sp(e.stop));
+                // SAFETY: written in the first loop wherever the mask is set.
+                let d = dens[g][j].assume_init();
+                let s = segment(f, d, m);
+                let a = channel(f, 3, s, d, m);
+                let m = cmp::<_CMP_GT_OQ>(m, a, sp(0.0));
+                if bits(m) == 0 {
+                    continue;
+                }
+                // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+                let alpha = _mm256_sub_pd(sp(1.0), transmit4(a, exps));
+                // T_k by a bilinear lookup, indices clamped to [0, R − 1].
+                let t = ts[g][j].assume_init();
+                let coord = |(a, b, c): (f64, f64, f64)| {
+                    _mm256_fmadd_pd(t, _mm256_fmadd_pd(x, sp(c), sp(b)), sp(a))
+                };
+                let (s_, q) = (coord(tx), coord(ty));
+                let (s0, q0) = (_mm256_floor_pd(s_), _mm256_floor_pd(q));
+                let (fs, fq) = (_mm256_sub_pd(s_, s0), _mm256_sub_pd(q, q0));
+                let clamp = |x: __m256d| _mm256_max_pd(_mm256_min_pd(x, sp(r1)), sp(0.0));
+                let (i0, i1) = (clamp(s0), clamp(_mm256_add_pd(s0, sp(1.0))));
+                // Rows j·R as integer-valued f64, exact (far below 2^53).
+                let row = |q: __m256d| _mm256_mul_pd(clamp(q), sp(e.res as f64));
+                let (j0, j1) = (row(q0), row(_mm256_add_pd(q0, sp(1.0))));
+                let tex = |ii: __m256d, jj: __m256d| {
+                    _mm256_mask_i32gather_pd::<8>(
+                        sp(0.0),
+                        sl.light.as_ptr(),
+                        _mm256_cvttpd_epi32(_mm256_add_pd(ii, jj)),
+                        m,
+                    )
+                };
+                let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+                let la = lerp(t00, t10, fs);
+                let lb = lerp(t01, t11, fs);
+                let tk = lerp(la, lb, fq);
+                // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
+                let wgt = _mm256_mul_pd(alpha, _mm256_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
+                let tr = if e.front_to_back {
+                    _mm256_sub_pd(sp(1.0), acc[3])
+                } else {
+                    _mm256_sub_pd(sp(1.0), alpha)
+                };
+                for (c, dst) in acc.iter_mut().take(3).enumerate() {
+                    let src = _mm256_mul_pd(wgt, channel(f, c, s, d, m));
+                    let out = if e.front_to_back {
+                        _mm256_fmadd_pd(tr, src, *dst)
+                    } else {
+                        _mm256_fmadd_pd(tr, *dst, src)
+                    };
+                    *dst = _mm256_blendv_pd(*dst, out, m);
+                }
+                let out = if e.front_to_back {
+                    _mm256_fmadd_pd(tr, alpha, acc[3])
+                } else {
+                    _mm256_fmadd_pd(tr, acc[3], alpha)
+                };
+                acc[3] = _mm256_blendv_pd(acc[3], out, m);
+            }
+            for (p, v) in planes.into_iter().zip(acc) {
+                store(lanes, p, v);
+            }
+        }
+        c0 = c1 + 1;
+    }
+    n
+}
+
+/// One row of the ceiling's samples (see `ceiling.rs`), four at a time
+/// through the block kernels' sampler: voxel indices `first + i·step`
+/// clamped to the grid, `i < n` (the last `n mod 4` left out); returns
+/// their sum and how many it took.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `k.fits256()`.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn sample_row(
+    k: &LightKernel<'_>,
+    first: tvr_scene::DVec3,
+    step: tvr_scene::DVec3,
+    n: usize,
+) -> (f64, usize) {
+    let m = n as f64;
+    let (lo, hi) = (sp(-0.5), sp(m - 0.5));
+    let all = expand(0xf);
+    let mut sum = sp(0.0);
+    let mut i = 0;
+    while i + 3 < n {
+        let iv = iota(i);
+        let at = |o: f64, d: f64| {
+            _mm256_min_pd(_mm256_max_pd(_mm256_fmadd_pd(iv, sp(d), sp(o)), lo), hi)
+        };
+        let v = [
+            at(first.x, step.x),
+            at(first.y, step.y),
+            at(first.z, step.z),
+        ];
+        let (d, _) = k.owned_density(v, all);
+        sum = _mm256_add_pd(sum, d);
+        i += 4;
+    }
+    let mut out = [0.0f64; 4];
+    _mm256_storeu_pd(out.as_mut_ptr(), sum);
+    (out.iter().sum(), i)
+}
