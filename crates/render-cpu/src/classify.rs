@@ -134,6 +134,7 @@ impl Classifier {
                 std::array::from_fn(|i| v.get(i).copied().unwrap_or(fill))
             };
             Box::new(Few {
+                segments: ends.len(),
                 wide: ends.len() > 16,
                 ends: pad(&ends, f64::INFINITY),
                 c0: std::array::from_fn(|c| pad(&lines[c].0, 0.0)),
@@ -242,6 +243,8 @@ pub struct Fine {
 /// with `+∞`), for lookups by permutes of register pairs.
 #[derive(Debug, Clone)]
 pub struct Few {
+    /// How many segments there are (at most 32).
+    pub segments: usize,
     /// More than 16 segments (lookups need both register pairs).
     pub wide: bool,
     /// Where each segment ends, as [`Fine::ends`].

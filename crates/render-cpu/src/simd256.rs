@@ -6,15 +6,16 @@
 //! nothing for inactive lanes, as on AVX-512. The voxels come from the
 //! bricked copy ([`crate::Bricks`]) by four gathers of voxel pairs a
 //! sample where there is one, else by the eight gathers of
-//! [`crate::simd`]'s row sampler; the curves' segments by the fine
-//! binning's two lookups ([`crate::classify::Fine`]).
+//! [`crate::simd`]'s row sampler; the curves' segments by compares in
+//! registers (up to 16 segments) or the fine binning's two lookups
+//! ([`crate::classify::Fine`]).
 
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
-use crate::classify::Fine;
+use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
 use crate::passes::{Pixels, MAX_BLOCK};
 use crate::simd::{narrow, transmit4, EyeRow, LightKernel};
@@ -236,11 +237,50 @@ unsafe fn may_show(f: &Fine, d: __m256d, m: __m256d) -> __m256d {
     cmp::<_CMP_LT_OQ>(m, d, sp(f.zero_above))
 }
 
-/// The curve segment of four densities (lanes of `m`), by the fine
-/// binning: `start + (d ≥ next)`, then on through `ends` where a bin holds
-/// several starts.
+/// The curve segment of four densities: an index into the fine binning's
+/// tables for gathers, or, with at most 16 segments, what in-register
+/// lookups need.
+#[derive(Clone, Copy)]
+enum Seg {
+    Gather(__m128i),
+    /// Per 64-bit lane, the 32-bit indices `(2s, 2s + 1)` of entry
+    /// `s mod 4` of a register of four `f64`, and `s`'s bits 2 and 3 in the
+    /// sign bits (for blends between the registers).
+    Regs {
+        pair: __m256i,
+        bit2: __m256d,
+        bit3: __m256d,
+    },
+}
+
+/// Whether the curves take the in-register lookups: at most 16 segments,
+/// so a table is four registers of four `f64`.
 #[inline(always)]
-unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> __m128i {
+fn in_registers(f: &Fine) -> Option<&Few> {
+    f.few.as_deref().filter(|few| few.segments <= 16)
+}
+
+/// The curve segment of four densities (lanes of `m`). With few segments,
+/// the number of segment ends at or below `d`, by one compare per end
+/// (no memory reads); else by the fine binning: `start + (d ≥ next)`,
+/// then on through `ends` where a bin holds several starts.
+#[inline(always)]
+unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg {
+    if let Some(few) = in_registers(f) {
+        let mut s = _mm256_setzero_si256();
+        for &end in &few.ends[..few.segments - 1] {
+            // Lanes are −1 where set: subtracting them adds one.
+            let up = _mm256_cmp_pd::<_CMP_GE_OQ>(d, sp(end));
+            s = _mm256_sub_epi64(s, _mm256_castpd_si256(up));
+        }
+        let lo = _mm256_slli_epi64::<1>(s);
+        let hi = _mm256_slli_epi64::<32>(_mm256_add_epi64(lo, _mm256_set1_epi64x(1)));
+        return Seg::Regs {
+            pair: _mm256_or_si256(lo, hi),
+            bit2: _mm256_castsi256_pd(_mm256_slli_epi64::<61>(s)),
+            bit3: _mm256_castsi256_pd(_mm256_slli_epi64::<60>(s)),
+        };
+    }
     let top = f.bins as f64 - 1.0;
     // `max` gives its second operand for NaN, so every index is in range.
     let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
@@ -250,7 +290,6 @@ unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> __m128i {
     let m32 = narrow(m);
     let start = _mm_mask_i32gather_epi32::<4>(_mm_setzero_si128(), f.start.as_ptr(), bin, m32);
     let next = _mm256_mask_i32gather_pd::<8>(sp(0.0), f.next.as_ptr(), bin, m);
-    // Lanes are −1 where set: subtracting them adds one.
     let mut s = _mm_sub_epi32(start, narrow(cmp::<_CMP_GE_OQ>(m, d, next)));
     if !f.exact {
         loop {
@@ -262,17 +301,58 @@ unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> __m128i {
             s = _mm_sub_epi32(s, narrow(up));
         }
     }
-    s
+    Seg::Gather(s)
+}
+
+/// Entry `s` of a table of at most 16 `f64` (its first `segments`), by
+/// permutes of its registers and blends between them.
+#[inline(always)]
+unsafe fn lookup16(
+    t: &[f64; 32],
+    segments: usize,
+    pair: __m256i,
+    bit2: __m256d,
+    bit3: __m256d,
+) -> __m256d {
+    let reg = |r: usize| {
+        let v = _mm256_castpd_ps(_mm256_loadu_pd(t.as_ptr().add(4 * r)));
+        _mm256_castps_pd(_mm256_permutevar8x32_ps(v, pair))
+    };
+    let low = if segments > 4 {
+        _mm256_blendv_pd(reg(0), reg(1), bit2)
+    } else {
+        reg(0)
+    };
+    if segments <= 8 {
+        return low;
+    }
+    let high = if segments > 12 {
+        _mm256_blendv_pd(reg(2), reg(3), bit2)
+    } else {
+        reg(2)
+    };
+    _mm256_blendv_pd(low, high, bit3)
 }
 
 /// Channel `c` of the curves at densities `d` in segments `s` (lanes of `m`).
 #[inline(always)]
-unsafe fn channel(f: &Fine, c: usize, s: __m128i, d: __m256d, m: __m256d) -> __m256d {
-    _mm256_fmadd_pd(
-        _mm256_mask_i32gather_pd::<8>(sp(0.0), f.slope[c].as_ptr(), s, m),
-        d,
-        _mm256_mask_i32gather_pd::<8>(sp(0.0), f.c0[c].as_ptr(), s, m),
-    )
+unsafe fn channel(f: &Fine, c: usize, s: Seg, d: __m256d, m: __m256d) -> __m256d {
+    match (s, in_registers(f)) {
+        (Seg::Regs { pair, bit2, bit3 }, Some(few)) => {
+            let n = few.segments;
+            _mm256_fmadd_pd(
+                lookup16(&few.slope[c], n, pair, bit2, bit3),
+                d,
+                lookup16(&few.c0[c], n, pair, bit2, bit3),
+            )
+        }
+        (Seg::Gather(s), _) => _mm256_fmadd_pd(
+            _mm256_mask_i32gather_pd::<8>(sp(0.0), f.slope[c].as_ptr(), s, m),
+            d,
+            _mm256_mask_i32gather_pd::<8>(sp(0.0), f.c0[c].as_ptr(), s, m),
+        ),
+        _ => unreachable!("a segment of another kind of table"),
+    }
 }
 
 /// Texels [`light_row`] takes in one go: first the densities of all of
