@@ -282,7 +282,9 @@ fn keep_freed_memory() {
     // SAFETY: mallopt only tunes the allocator's thresholds, before any
     // thread starts.
     unsafe {
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
+        // 32 MiB is the most glibc takes (HEAP_MAX/2 on 64-bit); a larger
+        // value is refused and leaves the default.
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }
@@ -562,7 +564,7 @@ fn cmd_bench(
         println!("  peak memory per rank (KiB): {peak_kib:?}");
         if let Some((cache, mem)) = ceil {
             println!(
-                "  ceiling (trilinear f32, {threads} threads): {:.1} M/s in cache, {:.1} M/s from memory; \
+                "  ceiling (trilinear, 16-bit voxels, {threads} threads): {:.1} M/s in cache, {:.1} M/s from memory; \
                  renderer at {:.0} % / {:.0} % of it",
                 cache / 1e6,
                 mem / 1e6,
