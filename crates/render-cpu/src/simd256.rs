@@ -726,3 +726,92 @@ pub(crate) unsafe fn sample_row(
     _mm256_storeu_pd(out.as_mut_ptr(), sum);
     (out.iter().sum(), i)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::classify::Classifier;
+    use tvr_transfer::{Curve, TransferFunction};
+
+    /// R, G, B, A of four densities by the kernels' segment and channel
+    /// lookups.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn classify4(f: &Fine, d: [f64; 4]) -> [[f64; 4]; 4] {
+        let dv = _mm256_loadu_pd(d.as_ptr());
+        let m = expand(0xf);
+        let s = segment(f, dv, m);
+        std::array::from_fn(|c| {
+            let mut out = [0.0; 4];
+            _mm256_storeu_pd(out.as_mut_ptr(), channel(f, c, s, dv, m));
+            out
+        })
+    }
+
+    #[test]
+    fn curves_in_registers_and_by_gathers_match_the_classifier() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            eprintln!("skipped: this CPU has no AVX2 and FMA");
+            return;
+        }
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // 1 to 24 segments: one, two, three and four registers of the
+        // in-register tables (up to 16), then the gathers.
+        for points in 0..24usize {
+            let alpha = if points == 0 {
+                Curve::constant(0.3)
+            } else {
+                let pts = (0..points)
+                    .map(|i| ((i as f64 + 0.5 + 0.4 * next()) / points as f64, next()))
+                    .collect();
+                Curve::new(pts).unwrap()
+            };
+            let tf = TransferFunction {
+                curves: [
+                    Curve::constant(0.9),
+                    Curve::constant(0.5),
+                    Curve::constant(0.2),
+                    alpha,
+                ],
+            };
+            let cls = Classifier::new(&tf);
+            let fine = cls.fine();
+            let segments = fine.ends.len();
+            assert_eq!(
+                in_registers(&fine).is_some(),
+                segments <= 16,
+                "{points} points"
+            );
+            for _ in 0..500 {
+                // Some densities exactly at the segment starts.
+                let d: [f64; 4] = std::array::from_fn(|_| {
+                    let u = next();
+                    if u < 0.2 && segments > 1 {
+                        fine.ends[(u * 5.0 * (segments - 1) as f64) as usize]
+                    } else {
+                        u
+                    }
+                });
+                // SAFETY: the CPU has AVX2 and FMA (checked above).
+                let got = unsafe { classify4(&fine, d) };
+                for (lane, &dl) in d.iter().enumerate() {
+                    let want = cls.rgba(dl);
+                    for c in 0..4 {
+                        let diff = (got[c][lane] - want[c]).abs();
+                        assert!(
+                            diff < 1e-12,
+                            "{segments} segments, d = {dl}, channel {c}: {} vs {}",
+                            got[c][lane],
+                            want[c]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
