@@ -276,15 +276,16 @@ fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
 /// buffer, light buffers, spans). By default glibc maps each with `mmap`
 /// and unmaps it when freed, so every frame pays again for faulting in and
 /// clearing the pages (7 % of a small scene's profile); keeping freed
-/// memory in the heap lets the next frame reuse it.
+/// memory in the heap lets the next frame reuse it. glibc's own dynamic
+/// threshold does the rest: after the first frame frees its buffers, it
+/// serves buffers of that size (up to 32 MiB) from the heap. (Setting the
+/// mmap threshold too, at the 32 MiB most glibc takes, raised the peak
+/// memory of a 4-rank `objdiv` frame past the test's bound.)
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only tunes the allocator's thresholds, before any
     // thread starts.
     unsafe {
-        // 32 MiB is the most glibc takes (HEAP_MAX/2 on 64-bit); a larger
-        // value is refused and leaves the default.
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }
