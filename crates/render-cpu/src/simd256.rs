@@ -131,6 +131,24 @@ unsafe fn pairs32(data: &[f32], idx: __m128i, m: __m256d, fx: __m256d) -> __m256
     lerp(lo, hi, fx)
 }
 
+/// The texel pairs `(t[i], t[i + 1])` of four lanes' indices `i` (each
+/// with `i + 1` in the buffer), as the vectors of their first and second
+/// texels: eight loads instead of four `vgatherdpd`, each of which takes
+/// about twice as long as four loads on Zen 3 (a probe: 2.4–4.3 ns a
+/// gather against 1.2–2.2 ns). (The voxel gathers done as loads measured
+/// slower in the renderer: 1.02–1.10.)
+#[inline(always)]
+unsafe fn texel_pairs(t: &[f64], idx: __m128i) -> (__m256d, __m256d) {
+    let lo = _mm_cvtsi128_si64(idx) as u64;
+    let hi = _mm_extract_epi64::<1>(idx) as u64;
+    let p = t.as_ptr();
+    let at = |i: u64| p.add(i as u32 as usize);
+    // Lanes 0 and 2, then 1 and 3, each a (first, second) pair.
+    let even = _mm256_loadu2_m128d(at(hi), at(lo));
+    let odd = _mm256_loadu2_m128d(at(hi >> 32), at(lo >> 32));
+    (_mm256_unpacklo_pd(even, odd), _mm256_unpackhi_pd(even, odd))
+}
+
 /// Voxel index `v` along an axis to the held index of the lower neighbour
 /// and the fraction, as `crate::simd512`'s `brick_axis` (only for owned
 /// lanes; the gathers load nothing for the others).
@@ -549,6 +567,8 @@ pub(crate) unsafe fn eye_block(
         )
     };
     let (tx, ty) = (texel(e.e_x), texel(e.e_y));
+    // The light lookups by texel pairs, where a row holds two texels.
+    let pairs = e.res >= 2;
     let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut ts = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut masks = [[0u8; MAX_BLOCK]; G];
@@ -638,24 +658,38 @@ pub(crate) unsafe fn eye_block(
                     _mm256_fmadd_pd(t, _mm256_fmadd_pd(x, sp(c), sp(b)), sp(a))
                 };
                 let (s_, q) = (coord(tx), coord(ty));
-                let (s0, q0) = (_mm256_floor_pd(s_), _mm256_floor_pd(q));
-                let (fs, fq) = (_mm256_sub_pd(s_, s0), _mm256_sub_pd(q, q0));
-                let clamp = |x: __m256d| _mm256_max_pd(_mm256_min_pd(x, sp(r1)), sp(0.0));
-                let (i0, i1) = (clamp(s0), clamp(_mm256_add_pd(s0, sp(1.0))));
+                let clamp = |x: __m256d, hi: f64| _mm256_max_pd(_mm256_min_pd(x, sp(hi)), sp(0.0));
+                let q0 = _mm256_floor_pd(q);
+                let fq = _mm256_sub_pd(q, q0);
                 // Rows j·R as integer-valued f64, exact (far below 2^53).
-                let row = |q: __m256d| _mm256_mul_pd(clamp(q), sp(e.res as f64));
+                let row = |q: __m256d| _mm256_mul_pd(clamp(q, r1), sp(e.res as f64));
                 let (j0, j1) = (row(q0), row(_mm256_add_pd(q0, sp(1.0))));
-                let tex = |ii: __m256d, jj: __m256d| {
-                    _mm256_mask_i32gather_pd::<8>(
-                        sp(0.0),
-                        sl.light.as_ptr(),
-                        _mm256_cvttpd_epi32(_mm256_add_pd(ii, jj)),
-                        m,
-                    )
+                let (la, lb) = if pairs {
+                    // Texel pairs (i, i + 1) with i in [0, R − 2], the
+                    // fraction clamped to [0, 1] to match: s < 0 reads
+                    // texel 0 and s ≥ R − 1 texel R − 1, as the clamped
+                    // indices do (up to rounding). Loads, not gathers.
+                    let i0 = clamp(_mm256_floor_pd(s_), r1 - 1.0);
+                    let fs = clamp(_mm256_sub_pd(s_, i0), 1.0);
+                    let at = |jj: __m256d| _mm256_cvttpd_epi32(_mm256_add_pd(i0, jj));
+                    let (t00, t10) = texel_pairs(sl.light, at(j0));
+                    let (t01, t11) = texel_pairs(sl.light, at(j1));
+                    (lerp(t00, t10, fs), lerp(t01, t11, fs))
+                } else {
+                    let s0 = _mm256_floor_pd(s_);
+                    let fs = _mm256_sub_pd(s_, s0);
+                    let (i0, i1) = (clamp(s0, r1), clamp(_mm256_add_pd(s0, sp(1.0)), r1));
+                    let tex = |ii: __m256d, jj: __m256d| {
+                        _mm256_mask_i32gather_pd::<8>(
+                            sp(0.0),
+                            sl.light.as_ptr(),
+                            _mm256_cvttpd_epi32(_mm256_add_pd(ii, jj)),
+                            m,
+                        )
+                    };
+                    let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+                    (lerp(t00, t10, fs), lerp(t01, t11, fs))
                 };
-                let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
-                let la = lerp(t00, t10, fs);
-                let lb = lerp(t01, t11, fs);
                 let tk = lerp(la, lb, fq);
                 // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
                 let wgt = _mm256_mul_pd(alpha, _mm256_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
