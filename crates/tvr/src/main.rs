@@ -271,25 +271,28 @@ fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
     Ok(scene)
 }
 
-/// Sets the worker-thread count once for the process.
 /// Every frame allocates and frees the same few large buffers (the eye
-/// buffer, light buffers, spans). By default glibc maps each with `mmap`
-/// and unmaps it when freed, so every frame pays again for faulting in and
-/// clearing the pages (7 % of a small scene's profile); keeping freed
-/// memory in the heap lets the next frame reuse it. glibc's own dynamic
-/// threshold does the rest: after the first frame frees its buffers, it
-/// serves buffers of that size (up to 32 MiB) from the heap. (Setting the
-/// mmap threshold too, at the 32 MiB most glibc takes, raised the peak
-/// memory of a 4-rank `objdiv` frame past the test's bound.)
+/// buffer, the ring of light buffers, the image, spans). Above glibc's mmap
+/// threshold each is mapped when allocated and unmapped when freed, so
+/// every frame faults its pages in and clears them again: 16 000 page
+/// faults a CT-head frame, and 0.84–0.92 of the time once they went. And
+/// setting any of these thresholds turns off glibc's own raising of the
+/// mmap threshold, so both are set: buffers up to 16 MiB (a 512² eye
+/// buffer is 8 MiB) come from the heap, and freed memory stays there for
+/// the next frame. (At 32 MiB, the most glibc takes, freed slabs kept in
+/// the heap raised the peak memory of a 4-rank `objdiv` frame past the
+/// test's bound.)
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only tunes the allocator's thresholds, before any
     // thread starts.
     unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 16 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }
 
+/// Sets the worker-thread count once for the process.
 fn set_threads(scene: &Scene) {
     if let Some(n) = scene.render.threads {
         // Fails only if already set, which leaves the earlier setting.
