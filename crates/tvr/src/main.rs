@@ -279,9 +279,11 @@ fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
 /// setting any of these thresholds turns off glibc's own raising of the
 /// mmap threshold, so both are set: buffers up to 16 MiB (a 512² eye
 /// buffer is 8 MiB) come from the heap, and freed memory stays there for
-/// the next frame. (At 32 MiB, the most glibc takes, freed slabs kept in
-/// the heap raised the peak memory of a 4-rank `objdiv` frame past the
-/// test's bound.)
+/// the next frame. Larger buffers (a volume's densities and bricks) are
+/// still mapped: with a 1 GiB threshold a 1-rank Visible Human frame
+/// peaked at 582 MB instead of 465 MB, and at 32 MiB the 4-rank `objdiv`
+/// frame's peak per rank rose from 0.35 to 0.41 of one rank's, past the
+/// test's 0.4.
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only tunes the allocator's thresholds, before any
