@@ -109,3 +109,16 @@ impl Region {
         )
     }
 }
+
+/// Uniform numbers in `[0, 1)` from a xorshift generator, for the unit
+/// tests' random scenes (deterministic, no dependency).
+#[cfg(test)]
+pub(crate) fn uniforms() -> impl FnMut() -> f64 {
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

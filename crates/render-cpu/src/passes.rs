@@ -1514,13 +1514,7 @@ mod tests {
         use tvr_scene::Camera;
         use tvr_transfer::{Curve, TransferFunction};
         use tvr_volume::Densities;
-        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::uniforms();
         // Whether the passes take the sample at voxel index `v`, and
         // whether a span holds column `x`.
         let takes = |ctx: &Ctx<'_>, v: DVec3| ctx.owns_voxel(v) && ctx.density_voxel(v).is_some();

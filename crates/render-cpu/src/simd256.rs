@@ -787,13 +787,7 @@ mod tests {
             eprintln!("skipped: this CPU has no AVX2 and FMA");
             return;
         }
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::uniforms();
         // 1 to 24 segments: one, two, three and four registers of the
         // in-register tables (up to 16), then the gathers.
         for points in 0..24usize {
