@@ -271,6 +271,19 @@ fn load_scene(path: &Path, flags: &SceneFlags) -> Result<Scene> {
     Ok(scene)
 }
 
+/// The CPU's model name (`/proc/cpuinfo`), or `unknown`.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
 /// Every frame allocates and frees the same few large buffers (the eye
 /// buffer, the ring of light buffers, the image, spans). Above glibc's mmap
 /// threshold each is mapped when allocated and unmapped when freed, so
@@ -511,6 +524,9 @@ fn cmd_bench(
         };
         (rate(64, 4_000_000), rate(400, 4_000_000))
     });
+    // Which row loops ran, and on what: figures compare only within one CPU.
+    let kernels = format!("{:?}", tvr_render_cpu::Simd::Avx512.available()).to_lowercase();
+    let cpu = cpu_model();
     if json {
         let mut j = serde_json::json!({
             "scene": path.display().to_string(),
@@ -535,6 +551,8 @@ fn cmd_bench(
             "pass3_ms": p3,
             "bytes_sent_per_frame": bytes_med,
             "peak_memory_kib_per_rank": peak_kib,
+            "kernels": kernels,
+            "cpu": cpu,
         });
         if let Some((cache, mem)) = ceil {
             j["ceiling_in_cache_samples_per_second"] = serde_json::json!(cache);
@@ -556,6 +574,7 @@ fn cmd_bench(
             scene.render.shadow_res,
             comm.size(),
         );
+        println!("  {kernels} kernels on {cpu}");
         println!(
             "  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}",
             1e3 / med

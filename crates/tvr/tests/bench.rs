@@ -1,12 +1,12 @@
 //! `tvr bench --json` counts the samples a frame evaluates: the count
 //! does not depend on the thread count, and it stays below what the
 //! passes would take without skipping (every pixel and every light texel
-//! on every slice).
+//! on every slice), and it names the kernels that ran.
 
 use std::process::Command;
 
-/// `samples_per_frame` from `tvr bench --json` on a small synthetic scene.
-fn samples_per_frame(threads: &str) -> f64 {
+/// `tvr bench --json` on a small synthetic scene.
+fn bench_json(threads: &str) -> serde_json::Value {
     let o = Command::new(env!("CARGO_BIN_EXE_tvr"))
         .args(["bench", "synthetic:40x36x32", "--frames", "3", "--json"])
         .args(["--width", "64", "--height", "48", "--slices", "50"])
@@ -14,10 +14,37 @@ fn samples_per_frame(threads: &str) -> f64 {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let json: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
-    json["samples_per_frame"]
+    serde_json::from_slice(&o.stdout).expect("JSON on stdout")
+}
+
+/// `samples_per_frame` from [`bench_json`].
+fn samples_per_frame(threads: &str) -> f64 {
+    bench_json(threads)["samples_per_frame"]
         .as_f64()
         .expect("samples_per_frame in the JSON")
+}
+
+#[test]
+fn bench_names_the_kernels_this_cpu_runs() {
+    #[allow(unused_mut)]
+    let mut want = "scalar";
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::is_x86_feature_detected as has;
+        if has!("avx2") && has!("fma") {
+            want = if has!("avx512f") && has!("avx512vl") {
+                "avx512"
+            } else {
+                "avx2"
+            };
+        }
+    }
+    let json = bench_json("1");
+    assert_eq!(json["kernels"], want, "{json}");
+    assert!(
+        json["cpu"].as_str().is_some_and(|c| !c.is_empty()),
+        "{json}"
+    );
 }
 
 #[test]
