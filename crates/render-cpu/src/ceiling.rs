@@ -1,9 +1,10 @@
 //! This machine's ceiling for the renderer's inner work: trilinear samples
 //! per second from a density grid, taken the way the passes take them
 //! (oblique planes of samples, one plane after another, in voxel units),
-//! with the same sampler, voxel type (`f32` densities) and run-time choice
-//! of instruction set (the AVX-512 or else the AVX2 sampler, on the
-//! bricked copy of 16-bit voxels as the passes read the CT and MRI sets). The renderer's samples per
+//! with the same sampler, voxels and run-time choice of instruction set:
+//! the AVX-512 or else the AVX2 sampler, on the bricked copy of 16-bit
+//! voxels that the passes read for the CT and MRI sets (the plain loops on
+//! `f32` densities where the CPU has neither). The renderer's samples per
 //! second are quoted as a fraction of it.
 
 use crate::field::Field;
