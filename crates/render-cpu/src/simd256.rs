@@ -259,12 +259,13 @@ unsafe fn may_show(f: &Fine, d: __m256d, m: __m256d) -> __m256d {
 /// tables for gathers, or, with at most 16 segments, what in-register
 /// lookups need.
 #[derive(Clone, Copy)]
-enum Seg {
+enum Seg<'f> {
     Gather(__m128i),
     /// Per 64-bit lane, the 32-bit indices `(2s, 2s + 1)` of entry
     /// `s mod 4` of a register of four `f64`, and `s`'s bits 2 and 3 in the
     /// sign bits (for blends between the registers).
     Regs {
+        few: &'f Few,
         pair: __m256i,
         bit2: __m256d,
         bit3: __m256d,
@@ -283,7 +284,7 @@ fn in_registers(f: &Fine) -> Option<&Few> {
 /// (no memory reads); else by the fine binning: `start + (d ≥ next)`,
 /// then on through `ends` where a bin holds several starts.
 #[inline(always)]
-unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg {
+unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg<'_> {
     if let Some(few) = in_registers(f) {
         let mut s = _mm256_setzero_si256();
         for &end in &few.ends[..few.segments - 1] {
@@ -294,6 +295,7 @@ unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg {
         let lo = _mm256_slli_epi64::<1>(s);
         let hi = _mm256_slli_epi64::<32>(_mm256_add_epi64(lo, _mm256_set1_epi64x(1)));
         return Seg::Regs {
+            few,
             pair: _mm256_or_si256(lo, hi),
             bit2: _mm256_castsi256_pd(_mm256_slli_epi64::<61>(s)),
             bit3: _mm256_castsi256_pd(_mm256_slli_epi64::<60>(s)),
@@ -354,9 +356,14 @@ unsafe fn lookup16(
 
 /// Channel `c` of the curves at densities `d` in segments `s` (lanes of `m`).
 #[inline(always)]
-unsafe fn channel(f: &Fine, c: usize, s: Seg, d: __m256d, m: __m256d) -> __m256d {
-    match (s, in_registers(f)) {
-        (Seg::Regs { pair, bit2, bit3 }, Some(few)) => {
+unsafe fn channel(f: &Fine, c: usize, s: Seg<'_>, d: __m256d, m: __m256d) -> __m256d {
+    match s {
+        Seg::Regs {
+            few,
+            pair,
+            bit2,
+            bit3,
+        } => {
             let n = few.segments;
             _mm256_fmadd_pd(
                 lookup16(&few.slope[c], n, pair, bit2, bit3),
@@ -364,12 +371,11 @@ unsafe fn channel(f: &Fine, c: usize, s: Seg, d: __m256d, m: __m256d) -> __m256d
                 lookup16(&few.c0[c], n, pair, bit2, bit3),
             )
         }
-        (Seg::Gather(s), _) => _mm256_fmadd_pd(
+        Seg::Gather(s) => _mm256_fmadd_pd(
             _mm256_mask_i32gather_pd::<8>(sp(0.0), f.slope[c].as_ptr(), s, m),
             d,
             _mm256_mask_i32gather_pd::<8>(sp(0.0), f.c0[c].as_ptr(), s, m),
         ),
-        _ => unreachable!("a segment of another kind of table"),
     }
 }
 
