@@ -2,7 +2,11 @@
 //! double precision: the same arithmetic as the scalar loops (positions,
 //! ownership, the empty-brick test, trilinear sampling, classification,
 //! `(1 − A)^e`, the light-buffer lookup, compositing), with gathers for the
-//! voxels and tables. Chosen at run time where AVX-512 is not there.
+//! voxels (the rows of `f32` densities) and tables. Also the kernels'
+//! shared view of a region ([`LightKernel`], [`EyeRow`]) and the pieces
+//! [`crate::simd256`] reuses. Since the AVX2 block kernels these loops run
+//! only where those cannot: indices past 32 bits in the bricked copy, or a
+//! block longer than they take.
 
 #![cfg(target_arch = "x86_64")]
 
