@@ -475,14 +475,14 @@ impl<'a> Ctx<'a> {
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = self.simd.as_ref().filter(|_| list.len() <= MAX_BLOCK) {
             let e = self.eye_kernel(t, ray, list.first().map_or(0.0, |l| l.0), eye_h, light(0));
-            let mut slices = [crate::simd512::BlockSlice {
+            let mut slices = [crate::simd::BlockSlice {
                 plane: 0.0,
                 light: &[],
                 x0: 1,
                 x1: 0,
             }; MAX_BLOCK];
             for (j, &(c, x0, x1)) in list.iter().enumerate() {
-                slices[j] = crate::simd512::BlockSlice {
+                slices[j] = crate::simd::BlockSlice {
                     plane: c - eye_h,
                     light: &light(j).t,
                     x0,
@@ -889,7 +889,7 @@ impl<'a> Ctx<'a> {
             .map(|(dj, cols)| {
                 let j = y0 + dj;
                 let mut cover = None;
-                let mut list = [crate::simd512::LightSlice {
+                let mut list = [crate::simd::LightSlice {
                     base: DVec3::ZERO,
                     x0: 1,
                     x1: 0,
@@ -898,7 +898,7 @@ impl<'a> Ctx<'a> {
                     let span = self.light_span(g, j);
                     cover = hull(cover, span);
                     if let Some((x0, x1)) = span {
-                        list[s] = crate::simd512::LightSlice {
+                        list[s] = crate::simd::LightSlice {
                             base: g.origin + j as f64 * g.step_j,
                             x0,
                             x1,

@@ -317,6 +317,44 @@ pub(crate) unsafe fn light_row(
     n
 }
 
+/// One slice of a block of light updates (the block kernels'
+/// `light_block`): texel `i`'s sample at voxel index `base + i·step`, for
+/// texels `x0..=x1` (`x0 > x1`: none).
+#[derive(Clone, Copy)]
+pub(crate) struct LightSlice {
+    pub base: DVec3,
+    pub x0: usize,
+    pub x1: usize,
+}
+
+/// One slice of a block drawn by the block kernels' `eye_block`: its
+/// plane's `c − eye·h`, its light buffer `T_k` and the pixels of the row it
+/// covers (`x0 > x1`: none).
+#[derive(Clone, Copy)]
+pub(crate) struct BlockSlice<'a> {
+    pub plane: f64,
+    pub light: &'a [f64],
+    pub x0: usize,
+    pub x1: usize,
+}
+
+/// Lanes `0..n` of `W` as a bit mask (`n ≥ W`: all).
+#[inline(always)]
+pub(crate) fn lanes_below<const W: usize>(n: usize) -> u32 {
+    (1u32 << n.min(W)) - 1
+}
+
+/// Lanes of the `W` pixels from `i` that lie in `x0..=x1`, as a bit mask.
+#[inline(always)]
+pub(crate) fn span_lanes<const W: usize>(i: usize, x0: usize, x1: usize) -> u32 {
+    if x0 > x1 || x1 < i || x0 > i + W - 1 {
+        return 0;
+    }
+    let lo = x0.saturating_sub(i);
+    let hi = (x1 - i).min(W - 1);
+    ((1u32 << (hi + 1)) - 1) & !((1u32 << lo) - 1)
+}
+
 /// The eye pass's row loop: the sampler and tables of a [`LightKernel`]
 /// plus what drawing a slice into a row of the eye buffer needs.
 pub(crate) struct EyeRow<'a> {
@@ -539,4 +577,31 @@ pub(crate) unsafe fn sample_row(
     let mut out = [0.0f64; 4];
     _mm256_storeu_pd(out.as_mut_ptr(), sum);
     (out.iter().sum(), i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_masks_hold_exactly_the_lanes_in_range() {
+        for i in 0..20 {
+            for x0 in 0..24 {
+                for x1 in 0..24 {
+                    let want = |w: usize| -> u32 {
+                        (0..w)
+                            .filter(|l| (x0..=x1).contains(&(i + l)))
+                            .map(|l| 1 << l)
+                            .sum()
+                    };
+                    assert_eq!(span_lanes::<4>(i, x0, x1), want(4), "{i} {x0} {x1}");
+                    assert_eq!(span_lanes::<8>(i, x0, x1), want(8), "{i} {x0} {x1}");
+                }
+            }
+        }
+        for n in 0..12usize {
+            assert_eq!(lanes_below::<4>(n), (0..n.min(4)).map(|l| 1u32 << l).sum());
+            assert_eq!(lanes_below::<8>(n), (0..n.min(8)).map(|l| 1u32 << l).sum());
+        }
+    }
 }

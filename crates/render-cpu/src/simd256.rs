@@ -18,8 +18,9 @@ use std::mem::MaybeUninit;
 use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
 use crate::passes::{Pixels, MAX_BLOCK};
-use crate::simd::{narrow, transmit4, EyeRow, LightKernel};
-use crate::simd512::{BlockSlice, LightSlice};
+use crate::simd::{
+    lanes_below, narrow, span_lanes, transmit4, BlockSlice, EyeRow, LightKernel, LightSlice,
+};
 
 #[inline(always)]
 unsafe fn sp(x: f64) -> __m256d {
@@ -40,26 +41,10 @@ unsafe fn bits(m: __m256d) -> u8 {
     _mm256_movemask_pd(m) as u8
 }
 
-/// `a` in the lanes of `m`, else 0.
-#[inline(always)]
-unsafe fn and(m: __m256d, a: __m256d) -> __m256d {
-    _mm256_and_pd(m, a)
-}
-
 /// Lanes of `m` where `a op b`.
 #[inline(always)]
 unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
     _mm256_and_pd(m, _mm256_cmp_pd::<OP>(a, b))
-}
-
-/// Lanes `0..n` of four (`n ≥ 4`: all).
-#[inline(always)]
-fn first(n: usize) -> u8 {
-    if n >= 4 {
-        0xf
-    } else {
-        ((1u32 << n) - 1) as u8
-    }
 }
 
 /// `i, i + 1, i + 2, i + 3` as `f64` lanes.
@@ -86,17 +71,6 @@ unsafe fn store(m: u8, p: *mut f64, v: __m256d) {
     } else {
         _mm256_maskstore_pd(p, _mm256_castpd_si256(expand(m)), v)
     }
-}
-
-/// Lanes of the four pixels from `i` that lie in `x0..=x1`.
-#[inline(always)]
-fn span_lanes(i: usize, x0: usize, x1: usize) -> u8 {
-    if x0 > x1 || x1 < i || x0 > i + 3 {
-        return 0;
-    }
-    let lo = x0.saturating_sub(i);
-    let hi = (x1 - i).min(3);
-    (((1u32 << (hi + 1)) - 1) & !((1u32 << lo) - 1)) as u8
 }
 
 /// `a + f·(b − a)` in four lanes.
@@ -155,7 +129,7 @@ unsafe fn texel_pairs(t: &[f64], idx: __m128i) -> (__m256d, __m256d) {
 #[inline(always)]
 unsafe fn brick_axis(v: __m256d, origin: usize) -> (__m256d, __m256d) {
     let fl = _mm256_floor_pd(v);
-    let frac = and(
+    let frac = _mm256_and_pd(
         _mm256_cmp_pd::<_CMP_GE_OQ>(fl, sp(0.0)),
         _mm256_sub_pd(v, fl),
     );
@@ -409,7 +383,7 @@ pub(crate) unsafe fn light_row(
         let groups = (c1 + 1 - c0).div_ceil(4);
         for g in 0..groups {
             let i = c0 + 4 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
             let iv = iota(i);
             let v = [
                 _mm256_fmadd_pd(iv, sp(step.x), sp(base.x)),
@@ -481,7 +455,7 @@ pub(crate) unsafe fn light_block(
         let groups = (c1 + 1 - c0).div_ceil(4);
         for g in 0..groups {
             let i = c0 + 4 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
             masks[g] = [0; MAX_BLOCK];
             // Texels stopped before the block; those stopped within it
             // are left alone in the second stage.
@@ -493,7 +467,7 @@ pub(crate) unsafe fn light_block(
             }
             let iv = iota(i);
             for (j, sl) in slices.iter().enumerate() {
-                let m = live & span_lanes(i, sl.x0, sl.x1);
+                let m = live & span_lanes::<4>(i, sl.x0, sl.x1) as u8;
                 if m == 0 {
                     continue;
                 }
@@ -510,7 +484,7 @@ pub(crate) unsafe fn light_block(
         }
         for g in 0..groups {
             let i = c0 + 4 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
             let mut t = load(lanes, src.as_ptr().add(i));
             for (j, out) in outs.iter_mut().enumerate() {
                 let m = masks[g][j];
@@ -585,7 +559,7 @@ pub(crate) unsafe fn eye_block(
         // Densities (and ray parameters) of every pixel and slice first.
         for g in 0..groups {
             let i = c0 + 4 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
             masks[g] = [0; MAX_BLOCK];
             let acc = load(lanes, px.alpha.as_ptr().add(i));
             // Pixels done before the block; those done within it are
@@ -603,7 +577,7 @@ pub(crate) unsafe fn eye_block(
                 along(vd0.z, vdx.z),
             ];
             for (j, sl) in slices.iter().enumerate() {
-                let m = live & span_lanes(i, sl.x0, sl.x1);
+                let m = live & span_lanes::<4>(i, sl.x0, sl.x1) as u8;
                 if m == 0 {
                     continue;
                 }
@@ -630,7 +604,7 @@ pub(crate) unsafe fn eye_block(
                 continue;
             }
             let at = c0 + 4 * g;
-            let lanes = first(c1 + 1 - at);
+            let lanes = lanes_below::<4>(c1 + 1 - at) as u8;
             let x = iota(at + e.ray.column);
             let exps = load(lanes, px.exps.as_ptr().add(at));
             let planes = [

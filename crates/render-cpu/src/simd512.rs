@@ -20,7 +20,7 @@ use std::mem::MaybeUninit;
 use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
 use crate::passes::{Pixels, EXP_SERIES, LOG_SERIES, MAX_BLOCK};
-use crate::simd::{EyeRow, LightKernel};
+use crate::simd::{lanes_below, span_lanes, BlockSlice, EyeRow, LightKernel, LightSlice};
 
 #[inline(always)]
 unsafe fn sp(x: f64) -> __m512d {
@@ -36,16 +36,6 @@ unsafe fn recip(x: __m512d) -> __m512d {
         r = _mm512_mul_pd(r, _mm512_fnmadd_pd(x, r, sp(2.0)));
     }
     r
-}
-
-/// Lanes `0..n` of eight (`n ≥ 8`: all).
-#[inline(always)]
-fn first(n: usize) -> __mmask8 {
-    if n >= 8 {
-        0xff
-    } else {
-        ((1u32 << n) - 1) as __mmask8
-    }
 }
 
 /// `i, i + 1, …, i + 7` as `f64` lanes.
@@ -455,7 +445,7 @@ pub(crate) unsafe fn light_row(
         let groups = (c1 + 1 - c0).div_ceil(8);
         for g in 0..groups {
             let i = c0 + 8 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<8>(c1 + 1 - i) as __mmask8;
             let iv = iota(i);
             let v = [
                 _mm512_fmadd_pd(iv, sp(step.x), sp(base.x)),
@@ -492,16 +482,6 @@ pub(crate) unsafe fn light_row(
     n
 }
 
-/// One slice of a block of light updates ([`light_block`]): texel `i`'s
-/// sample at voxel index `base + i·step`, for texels `x0..=x1` (`x0 > x1`:
-/// none).
-#[derive(Clone, Copy)]
-pub(crate) struct LightSlice {
-    pub base: tvr_scene::DVec3,
-    pub x0: usize,
-    pub x1: usize,
-}
-
 /// Light updates of a block of slices over texels `a..=z` of one row,
 /// eight texels a step, each texel taking the slices in order as
 /// [`light_row`] does: from `T_k` in `src`, `T_{k+s+1}` is written into
@@ -535,7 +515,7 @@ pub(crate) unsafe fn light_block(
         let groups = (c1 + 1 - c0).div_ceil(8);
         for g in 0..groups {
             let i = c0 + 8 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<8>(c1 + 1 - i) as __mmask8;
             masks[g] = [0; MAX_BLOCK];
             // Texels stopped before the block; those stopped within it
             // are left alone in the second stage.
@@ -546,7 +526,7 @@ pub(crate) unsafe fn light_block(
             }
             let iv = iota(i);
             for (j, sl) in slices.iter().enumerate() {
-                let m = lanes & span_lanes(i, sl.x0, sl.x1);
+                let m = lanes & span_lanes::<8>(i, sl.x0, sl.x1) as __mmask8;
                 if m == 0 {
                     continue;
                 }
@@ -563,7 +543,7 @@ pub(crate) unsafe fn light_block(
         }
         for g in 0..groups {
             let i = c0 + 8 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<8>(c1 + 1 - i) as __mmask8;
             let mut t = _mm512_maskz_loadu_pd(lanes, src.as_ptr().add(i));
             for (j, out) in outs.iter_mut().enumerate() {
                 let m = masks[g][j];
@@ -587,30 +567,8 @@ pub(crate) unsafe fn light_block(
     n
 }
 
-/// One slice of a block drawn by [`eye_block`]: its plane's `c − eye·h`,
-/// its light buffer `T_k` and the pixels of the row it covers (`x0 > x1`:
-/// none).
-#[derive(Clone, Copy)]
-pub(crate) struct BlockSlice<'a> {
-    pub plane: f64,
-    pub light: &'a [f64],
-    pub x0: usize,
-    pub x1: usize,
-}
-
 /// Pixels one step of [`eye_block`] takes over all its slices.
 const BLOCK_CHUNK: usize = 64;
-
-/// Lanes of the eight pixels from `i` that lie in `x0..=x1`.
-#[inline(always)]
-fn span_lanes(i: usize, x0: usize, x1: usize) -> __mmask8 {
-    if x0 > x1 || x1 < i || x0 > i + 7 {
-        return 0;
-    }
-    let lo = x0.saturating_sub(i);
-    let hi = (x1 - i).min(7);
-    (((1u32 << (hi + 1)) - 1) & !((1u32 << lo) - 1)) as __mmask8
-}
 
 /// Draws slice planes into an eye-buffer row, eight pixels a step, each
 /// pixel taking the slices in order as the scalar loop does (same
@@ -666,7 +624,7 @@ pub(crate) unsafe fn eye_block(
         // Densities (and ray parameters) of every pixel and slice first.
         for g in 0..groups {
             let i = c0 + 8 * g;
-            let lanes = first(c1 + 1 - i);
+            let lanes = lanes_below::<8>(c1 + 1 - i) as __mmask8;
             masks[g] = [0; MAX_BLOCK];
             let acc = _mm512_maskz_loadu_pd(lanes, px.alpha.as_ptr().add(i));
             // Pixels done before the block; those done within it are
@@ -684,7 +642,7 @@ pub(crate) unsafe fn eye_block(
                 along(vd0.z, vdx.z),
             ];
             for (j, sl) in slices.iter().enumerate() {
-                let m = lanes & span_lanes(i, sl.x0, sl.x1);
+                let m = lanes & span_lanes::<8>(i, sl.x0, sl.x1) as __mmask8;
                 if m == 0 {
                     continue;
                 }
@@ -711,7 +669,7 @@ pub(crate) unsafe fn eye_block(
                 continue;
             }
             let at = c0 + 8 * g;
-            let lanes = first(c1 + 1 - at);
+            let lanes = lanes_below::<8>(c1 + 1 - at) as __mmask8;
             let x = iota(at + e.ray.column);
             let exps = _mm512_maskz_loadu_pd(lanes, px.exps.as_ptr().add(at));
             let planes = [
