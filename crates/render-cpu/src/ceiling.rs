@@ -119,18 +119,12 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usi
                 crate::simd512::sample_row(&k, first, step, n)
             });
         }
-        if k.has_bricks() && k.fits256() {
+        if k.fits256() {
             // SAFETY: the CPU has AVX2 and FMA (checked just above), and
-            // the indices fit.
+            // the indices fit. (The sampler reads the bricked copy, or the
+            // rows where there is none.)
             return rows(n, count, thread, |first, step| unsafe {
                 crate::simd256::sample_row(&k, first, step, n)
-            });
-        }
-        if k.fits() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above), and
-            // the indices fit.
-            return rows(n, count, thread, |first, step| unsafe {
-                crate::simd::sample_row(&k, first, step, n)
             });
         }
         // SAFETY: the CPU has AVX2 and FMA (checked just above).

@@ -537,48 +537,6 @@ pub(crate) unsafe fn eye_row(
     n
 }
 
-/// One row of the ceiling's samples (see `ceiling.rs`), four at a time
-/// through the passes' gather sampler: voxel indices `first + i·step`
-/// clamped to the grid, `i < n` (the last `n mod 4` left out); returns
-/// their sum and how many it took.
-///
-/// # Safety
-/// The CPU must have AVX2 and FMA, and `k.fits()`.
-#[target_feature(enable = "avx2,fma")]
-pub(crate) unsafe fn sample_row(
-    k: &LightKernel<'_>,
-    first: DVec3,
-    step: DVec3,
-    n: usize,
-) -> (f64, usize) {
-    let m = n as f64;
-    let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
-    let (lo, hi) = (splat(-0.5), splat(m - 0.5));
-    let mut sum = _mm256_setzero_pd();
-    let mut i = 0;
-    while i + 3 < n {
-        let iv = _mm256_setr_pd(i as f64, (i + 1) as f64, (i + 2) as f64, (i + 3) as f64);
-        let at = |o: f64, d: f64| {
-            _mm256_min_pd(
-                _mm256_max_pd(_mm256_fmadd_pd(iv, splat(d), splat(o)), lo),
-                hi,
-            )
-        };
-        let v = [
-            at(first.x, step.x),
-            at(first.y, step.y),
-            at(first.z, step.z),
-        ];
-        if let Some((d, _)) = k.density4(v, all) {
-            sum = _mm256_add_pd(sum, d);
-        }
-        i += 4;
-    }
-    let mut out = [0.0f64; 4];
-    _mm256_storeu_pd(out.as_mut_ptr(), sum);
-    (out.iter().sum(), i)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
