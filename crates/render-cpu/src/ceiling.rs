@@ -18,21 +18,8 @@ const LEVELS: f64 = 65535.0;
 /// Trilinear samples per second, all threads together, from an `n³` grid,
 /// each thread taking `per_thread` samples.
 pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
-    // Densities of 16-bit data (q/65535), as the CT and MRI sets have.
-    let data: Vec<f32> = (0..n * n * n)
-        .map(|i| {
-            let q = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 48;
-            (q as f64 * (1.0 / LEVELS)) as f32
-        })
-        .collect();
-    let field = Field {
-        data: &data,
-        dims: [n; 3],
-        origin: [0; 3],
-        global: [n; 3],
-        minmax: None,
-        bricks: None,
-    };
+    let data = grid(n);
+    let field = plain(&data, n);
     // The passes' vector samplers read the bricked copy, as in a frame.
     let bricks = (crate::Simd::Avx512.available() > crate::Simd::Scalar)
         .then(|| crate::field::Bricks::new(&field, Some(LEVELS)));
@@ -44,12 +31,35 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
     let t = Instant::now();
     let runs: Vec<(f64, usize)> = (0..threads)
         .into_par_iter()
-        .map(|th| planes(&field, n, per_thread, th))
+        .map(|th| rows(n, per_thread, th, row_sampler(&field, n)))
         .collect();
     let secs = t.elapsed().as_secs_f64();
     let taken: usize = runs.iter().map(|r| r.1).sum();
     std::hint::black_box(runs);
     taken as f64 / secs
+}
+
+/// Densities of 16-bit data (`q/65535`), as the CT and MRI sets have, on
+/// an `n³` grid: a hash of the index, so no two neighbours agree.
+fn grid(n: usize) -> Vec<f32> {
+    (0..n * n * n)
+        .map(|i| {
+            let q = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 48;
+            (q as f64 * (1.0 / LEVELS)) as f32
+        })
+        .collect()
+}
+
+/// The whole `n³` grid `data` as a region's field, without bricks.
+fn plain(data: &[f32], n: usize) -> Field<'_> {
+    Field {
+        data,
+        dims: [n; 3],
+        origin: [0; 3],
+        global: [n; 3],
+        minmax: None,
+        bricks: None,
+    }
 }
 
 /// The samples on oblique planes across an `n³` grid, rows of `n` samples
@@ -83,8 +93,14 @@ fn rows(
     (sum, done)
 }
 
-/// One thread's share: the samples' sum and how many it took.
-fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usize) {
+/// One row of `n` samples (`first`, `step` in voxel units) as the passes'
+/// sampler takes it on `field`: the AVX-512 or AVX2 sampler where the CPU
+/// has one, else the plain loop. Returns the samples' sum and how many it
+/// took.
+type RowSampler<'a> = Box<dyn FnMut(DVec3, DVec3) -> (f64, usize) + 'a>;
+
+/// The [`RowSampler`] of the passes on `field`, an `n³` grid.
+fn row_sampler<'a>(field: &'a Field<'a>, n: usize) -> RowSampler<'a> {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
         // The passes' vector samplers, as they run them.
@@ -98,7 +114,9 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usi
             origin: field.origin,
             global: field.global,
             empty: &[],
-            bricks: [1; 3],
+            // The bricked copy's own grid: the voxel indices are formed
+            // from it.
+            bricks: field.bricks.map_or([1; 3], |b| b.bricks),
             brick_origin: field.origin,
             xs: &[0.0, f64::INFINITY],
             alpha0: &[0.0],
@@ -115,7 +133,7 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usi
         let level = crate::Simd::Avx512.available();
         if k.has_bricks() && k.fits512() && level == crate::Simd::Avx512 {
             // SAFETY: the CPU has AVX-512 F and VL, and the indices fit.
-            return rows(n, count, thread, |first, step| unsafe {
+            return Box::new(move |first, step| unsafe {
                 crate::simd512::sample_row(&k, first, step, n)
             });
         }
@@ -123,18 +141,14 @@ fn planes(field: &Field<'_>, n: usize, count: usize, thread: usize) -> (f64, usi
             // SAFETY: the CPU has AVX2 and FMA (checked just above), and
             // the indices fit. (The sampler reads the bricked copy, or the
             // rows where there is none.)
-            return rows(n, count, thread, |first, step| unsafe {
+            return Box::new(move |first, step| unsafe {
                 crate::simd256::sample_row(&k, first, step, n)
             });
         }
         // SAFETY: the CPU has AVX2 and FMA (checked just above).
-        return rows(n, count, thread, |first, step| unsafe {
-            row_avx2(field, first, step, n)
-        });
+        return Box::new(move |first, step| unsafe { row_avx2(field, first, step, n) });
     }
-    rows(n, count, thread, |first, step| {
-        row_body(field, first, step, n)
-    })
+    Box::new(move |first, step| row_body(field, first, step, n))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -158,4 +172,44 @@ fn row_body(field: &Field<'_>, first: DVec3, step: DVec3, n: usize) -> (f64, usi
         sum += field.sample_voxel(x);
     }
     (sum, n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ceiling times real trilinear samples: the sampler it runs (the
+    /// vector one on the bricked 16-bit copy, where the CPU has one) sums
+    /// each row as the scalar sampler does on the plain `f32` grid, sample
+    /// for sample, to the 16-bit copy's rounding.
+    #[test]
+    fn the_ceiling_takes_the_trilinear_samples_of_the_scalar_sampler() {
+        let n = 24;
+        let data = grid(n);
+        let field = plain(&data, n);
+        let bricks = crate::field::Bricks::new(&field, Some(LEVELS));
+        let bricked = field.with_bricks(&bricks);
+        let mut fast = row_sampler(&bricked, n);
+        let (mut rows_seen, mut worst) = (0, 0.0f64);
+        let (sum, taken) = rows(n, 20_000, 1, |first, step| {
+            let (s, c) = fast(first, step);
+            let (want, c_want) = row_body(&field, first, step, n);
+            assert_eq!(c, c_want, "a row of {n} takes all {n} samples");
+            worst = worst.max((s - want).abs());
+            rows_seen += 1;
+            (s, c)
+        });
+        assert!(
+            taken >= 20_000 && rows_seen * n == taken,
+            "{taken} samples, {rows_seen} rows"
+        );
+        // Random densities in [0, 1]: a row's sum is about n/2, and an
+        // index off by one voxel moves it by about 0.3·√n.
+        assert!(
+            sum > 0.4 * taken as f64 && sum < 0.6 * taken as f64,
+            "mean {}",
+            sum / taken as f64
+        );
+        assert!(worst < 1e-6, "largest difference of a row's sum: {worst:e}");
+    }
 }

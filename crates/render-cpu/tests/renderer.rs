@@ -620,9 +620,16 @@ fn simd_light_pass_equals_the_scalar_one() {
         );
         let minmax = MinMax::new(&Field::whole(&vol));
         let bricks = Bricks::new(&Field::whole(&vol), None);
-        // Bricked copy or rows (the AVX-512 sampler reads either).
+        // Bricked copy or rows (the AVX-512 sampler reads either); every
+        // sixth case the bricked copy without the skipping grid, so that
+        // the kernels take the brick grid from the copy itself.
         let field = |bricked: bool| {
-            let f = Field::whole(&vol).with_minmax(&minmax);
+            let f = Field::whole(&vol);
+            let f = if case % 6 == 5 {
+                f
+            } else {
+                f.with_minmax(&minmax)
+            };
             if bricked {
                 f.with_bricks(&bricks)
             } else {

@@ -513,8 +513,9 @@ fn cmd_bench(
         tvr_mpi::Split::Bricks(g) => format!("objdiv {}x{}x{}", g[0], g[1], g[2]),
         tvr_mpi::Split::Slabs => "halfvecdiv".to_string(),
     };
-    // Ceiling: 64³ f32 densities (1 MiB, in cache) and 400³ (256 MB, from
-    // memory), all threads, the median of 5 runs each.
+    // Ceiling: a 64³ grid (0.7 MiB as bricked 16-bit voxels, in cache) and
+    // a 400³ one (182 MiB, from memory), all threads, the median of 5 runs
+    // each.
     let ceil = ceiling.then(|| {
         let rate = |n: usize, per: usize| {
             let mut v: Vec<f64> = (0..5)
