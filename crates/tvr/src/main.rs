@@ -560,6 +560,7 @@ fn cmd_bench(
             j["ceiling_in_memory_samples_per_second"] = serde_json::json!(mem);
             j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / cache);
             j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / mem);
+            j["ceiling_fps"] = serde_json::json!(cache.max(mem) / per_frame);
         }
         println!(
             "{}",
@@ -596,6 +597,13 @@ fn cmd_bench(
                 mem / 1e6,
                 100.0 * sps / cache,
                 100.0 * sps / mem
+            );
+            // The bound this sets: no frame of these samples is faster.
+            let best = cache.max(mem);
+            println!(
+                "  at the ceiling's rate a frame's samples alone take {:.1} ms ({:.2} fps)",
+                1e3 * per_frame / best,
+                best / per_frame
             );
         }
     }

@@ -1,16 +1,23 @@
 //! `tvr bench --json` counts the samples a frame evaluates: the count
 //! does not depend on the thread count, and it stays below what the
 //! passes would take without skipping (every pixel and every light texel
-//! on every slice), and it names the kernels that ran.
+//! on every slice), and it names the kernels that ran; with `--ceiling`
+//! it quotes the renderer against the sampling ceiling.
 
 use std::process::Command;
 
 /// `tvr bench --json` on a small synthetic scene.
 fn bench_json(threads: &str) -> serde_json::Value {
+    bench_json_with(threads, &[])
+}
+
+/// [`bench_json`] with more flags.
+fn bench_json_with(threads: &str, more: &[&str]) -> serde_json::Value {
     let o = Command::new(env!("CARGO_BIN_EXE_tvr"))
         .args(["bench", "synthetic:40x36x32", "--frames", "3", "--json"])
         .args(["--width", "64", "--height", "48", "--slices", "50"])
         .args(["--shadow-res", "32", "--threads", threads])
+        .args(more)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -55,4 +62,34 @@ fn bench_counts_the_same_samples_on_any_thread_count() {
     // Without skipping: every pixel and every texel on every slice.
     let all = ((64 * 48 + 32 * 32) * 50) as f64;
     assert!(one > 0.01 * all && one < all, "{one} of at most {all}");
+}
+
+#[test]
+fn bench_quotes_the_renderer_against_the_ceiling() {
+    let json = bench_json_with("2", &["--ceiling"]);
+    let num = |k: &str| {
+        json[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no {k} in {json}"))
+    };
+    let (cache, mem) = (
+        num("ceiling_in_cache_samples_per_second"),
+        num("ceiling_in_memory_samples_per_second"),
+    );
+    let (sps, per_frame) = (num("samples_per_second"), num("samples_per_frame"));
+    // Any machine takes more than a million trilinear samples a second.
+    assert!(cache > 1e6 && mem > 1e6, "{json}");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+    assert!(
+        close(num("fraction_of_ceiling_in_cache"), sps / cache),
+        "{json}"
+    );
+    assert!(
+        close(num("fraction_of_ceiling_in_memory"), sps / mem),
+        "{json}"
+    );
+    let bound = num("ceiling_fps");
+    assert!(close(bound, cache.max(mem) / per_frame), "{json}");
+    // A frame does more than take its samples, so it is slower than that.
+    assert!(num("fps") < bound, "{json}");
 }
