@@ -203,8 +203,9 @@ mod tests {
             taken >= 20_000 && rows_seen * n == taken,
             "{taken} samples, {rows_seen} rows"
         );
-        // Random densities in [0, 1]: a row's sum is about n/2, and an
-        // index off by one voxel moves it by about 0.3·√n.
+        // Random densities in [0, 1]: a row's sum is about n/2, and a
+        // sample read one voxel off moves it by about 0.3, far above the
+        // bound below.
         assert!(
             sum > 0.4 * taken as f64 && sum < 0.6 * taken as f64,
             "mean {}",
