@@ -114,9 +114,7 @@ fn row_sampler<'a>(field: &'a Field<'a>, n: usize) -> RowSampler<'a> {
             origin: field.origin,
             global: field.global,
             empty: &[],
-            // The bricked copy's own grid: the voxel indices are formed
-            // from it.
-            bricks: field.bricks.map_or([1; 3], |b| b.bricks),
+            bricks: crate::field::brick_grid(field.dims),
             brick_origin: field.origin,
             xs: &[0.0, f64::INFINITY],
             alpha0: &[0.0],

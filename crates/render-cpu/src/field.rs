@@ -8,6 +8,13 @@ use tvr_volume::Densities;
 /// Edge of a skipping brick, in voxels.
 pub const BRICK: usize = 8;
 
+/// Bricks along each axis of a field of `dims` voxels: the one grid that
+/// the skipping grid ([`MinMax`]), the bricked copy ([`Bricks`]) and the
+/// kernels' brick indices all use.
+pub fn brick_grid(dims: [usize; 3]) -> [usize; 3] {
+    dims.map(|v| v.div_ceil(BRICK))
+}
+
 /// Densities of voxels `origin .. origin + dims` of a `global`-sized grid.
 #[derive(Debug, Clone, Copy)]
 pub struct Field<'a> {
@@ -157,7 +164,7 @@ impl Bricks {
     /// `f32`.
     pub fn new(field: &Field<'_>, levels: Option<f64>) -> Bricks {
         let n = field.dims;
-        let bricks = n.map(|v| v.div_ceil(BRICK));
+        let bricks = brick_grid(n);
         let numerator = |d: f32, levels: f64| -> Option<u16> {
             let q = (d as f64 * levels).round();
             (q <= u16::MAX as f64 && ((q * (1.0 / levels)) as f32) == d).then_some(q as u16)
@@ -237,7 +244,7 @@ impl MinMax {
     /// The grid over a field's voxels.
     pub fn new(field: &Field<'_>) -> MinMax {
         let n = field.dims;
-        let bricks = n.map(|v| v.div_ceil(BRICK));
+        let bricks = brick_grid(n);
         let mut range = vec![(f32::INFINITY, f32::NEG_INFINITY); bricks.iter().product()];
         for bz in 0..bricks[2] {
             for by in 0..bricks[1] {

@@ -637,11 +637,6 @@ impl<'a> Ctx<'a> {
         exponent: f64,
     ) -> crate::simd::LightKernel<'t> {
         let (bricked, bricked16, inv_levels) = self.field.brick_views();
-        // The voxel and flag indices come from one brick grid: the bricked
-        // copy's, which the min/max grid shares (both `BRICK` over the dims).
-        let grid = self.field.bricks.map(|b| b.bricks);
-        let flags = self.field.minmax.map(|m| m.bricks);
-        debug_assert!(grid.is_none() || flags.is_none() || grid == flags);
         crate::simd::LightKernel {
             data: self.field.data,
             bricked,
@@ -651,7 +646,7 @@ impl<'a> Ctx<'a> {
             origin: self.field.origin,
             global: self.field.global,
             empty: &t.empty,
-            bricks: grid.or(flags).unwrap_or([1; 3]),
+            bricks: crate::field::brick_grid(self.field.dims),
             brick_origin: self.field.minmax.map_or(self.field.origin, |m| m.origin),
             xs: &t.xs,
             alpha0: &t.alpha0,

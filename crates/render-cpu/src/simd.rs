@@ -32,6 +32,8 @@ pub(crate) struct LightKernel<'a> {
     pub global: [usize; 3],
     /// Per brick, 1 if of zero opacity (empty when not skipping).
     pub empty: &'a [i32],
+    /// Bricks along each axis ([`crate::field::brick_grid`]): the grid of
+    /// `empty` and of the bricked copy.
     pub bricks: [usize; 3],
     pub brick_origin: [usize; 3],
     /// Classification: segment starts (with a trailing +∞), opacity at each
