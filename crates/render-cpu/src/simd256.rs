@@ -147,13 +147,20 @@ unsafe fn texel_pairs(t: &[f64], idx: __m128i) -> (__m256d, __m256d) {
 /// lanes; the gathers load nothing for the others).
 #[inline(always)]
 unsafe fn brick_axis(v: __m256d, origin: usize) -> (__m256d, __m256d) {
+    let (fl, frac) = floor_frac(v);
+    let held = _mm256_sub_pd(_mm256_max_pd(fl, sp(0.0)), sp(origin as f64));
+    (held, frac)
+}
+
+/// `⌊v⌋` and the fraction `v − ⌊v⌋` (0 where `v < 0`: clamp to edge).
+#[inline(always)]
+unsafe fn floor_frac(v: __m256d) -> (__m256d, __m256d) {
     let fl = _mm256_floor_pd(v);
     let frac = _mm256_and_pd(
         _mm256_cmp_pd::<_CMP_GE_OQ>(fl, sp(0.0)),
         _mm256_sub_pd(v, fl),
     );
-    let held = _mm256_sub_pd(_mm256_max_pd(fl, sp(0.0)), sp(origin as f64));
-    (held, frac)
+    (fl, frac)
 }
 
 /// A held index to its brick and its place in the brick, `(⌊i/B⌋, i mod B)`,
@@ -268,14 +275,18 @@ impl LightKernel<'_> {
         if bits(_mm256_or_pd(ma, mb)) == 0 {
             return none;
         }
-        // Per axis: the held index as i32 lanes (exact: integer-valued f64)
-        // and the fractions, per half, in f64.
+        // Per axis: the held index `max(⌊v⌋, 0) − origin` in i32 lanes (the
+        // floor converts exactly) and the fractions, per half, in f64.
         let mut held = [_mm256_setzero_si256(); 3];
         let mut frac = [[sp(0.0); 2]; 3];
         for a in 0..3 {
-            let (ha, fa) = brick_axis(va[a], self.origin[a]);
-            let (hb, fb) = brick_axis(vb[a], self.origin[a]);
-            held[a] = _mm256_set_m128i(_mm256_cvttpd_epi32(hb), _mm256_cvttpd_epi32(ha));
+            let (fla, fa) = floor_frac(va[a]);
+            let (flb, fb) = floor_frac(vb[a]);
+            let fl = _mm256_set_m128i(_mm256_cvttpd_epi32(flb), _mm256_cvttpd_epi32(fla));
+            held[a] = _mm256_sub_epi32(
+                _mm256_max_epi32(fl, _mm256_setzero_si256()),
+                _mm256_set1_epi32(self.origin[a] as i32),
+            );
             frac[a] = [fa, fb];
         }
         let ((bx, lx), (by, ly), (bz, lz)) = (split8(held[0]), split8(held[1]), split8(held[2]));
