@@ -267,7 +267,7 @@ impl LightKernel<'_> {
         vb: [__m256d; 3],
         mb: __m256d,
     ) -> [(__m256d, __m256d); 2] {
-        if self.bricked16.is_empty() || self.empty.is_empty() {
+        if self.bricked16.is_empty() {
             return [self.owned_density(va, ma), self.owned_density(vb, mb)];
         }
         let (ma, mb) = (self.owned(va, ma), self.owned(vb, mb));
@@ -297,13 +297,16 @@ impl LightKernel<'_> {
             ),
             bx,
         );
-        let m = _mm256_set_m128i(narrow(mb), narrow(ma));
-        let e =
-            _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), self.empty.as_ptr(), brick, m);
-        // Lanes of m whose brick is not empty.
-        let full = _mm256_and_si256(m, _mm256_cmpeq_epi32(e, _mm256_setzero_si256()));
-        if _mm256_testz_si256(full, full) != 0 {
-            return none;
+        let mut full = _mm256_set_m128i(narrow(mb), narrow(ma));
+        if !self.empty.is_empty() {
+            let zero = _mm256_setzero_si256();
+            let e = _mm256_mask_i32gather_epi32::<4>(zero, self.empty.as_ptr(), brick, full);
+            // Lanes whose brick is not empty; groups wholly in empty
+            // bricks skip their voxel reads.
+            full = _mm256_and_si256(full, _mm256_cmpeq_epi32(e, zero));
+            if _mm256_testz_si256(full, full) != 0 {
+                return none;
+            }
         }
         let fa = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(full)));
         let fb = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(full)));
@@ -935,6 +938,105 @@ mod tests {
             _mm256_storeu_pd(out.as_mut_ptr(), channel(f, c, s, dv, m));
             out
         })
+    }
+
+    /// Densities and lanes of [`LightKernel::owned_density_pair`] and of
+    /// [`LightKernel::owned_density`] twice, at the same voxel indices.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn pair_and_two(
+        k: &LightKernel<'_>,
+        v: [[f64; 8]; 3],
+        m: u8,
+    ) -> ([[f64; 8]; 2], [[f64; 8]; 2]) {
+        let half = |h: usize| v.map(|a| _mm256_loadu_pd(a.as_ptr().add(4 * h)));
+        let (va, vb, ma, mb) = (half(0), half(1), expand(m & 0xf), expand(m >> 4));
+        let pair = k.owned_density_pair(va, ma, vb, mb);
+        let two = [k.owned_density(va, ma), k.owned_density(vb, mb)];
+        let out = |r: [(__m256d, __m256d); 2]| {
+            let (mut d, mut l) = ([0.0; 8], [0.0; 8]);
+            for (h, (dh, lh)) in r.into_iter().enumerate() {
+                _mm256_storeu_pd(d.as_mut_ptr().add(4 * h), _mm256_and_pd(dh, lh));
+                _mm256_storeu_pd(l.as_mut_ptr().add(4 * h), _mm256_and_pd(lh, sp(1.0)));
+            }
+            [d, l]
+        };
+        (out(pair), out(two))
+    }
+
+    #[test]
+    fn the_pair_sampler_equals_two_four_lane_samples_bit_for_bit() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            eprintln!("skipped: this CPU has no AVX2 and FMA");
+            return;
+        }
+        let mut next = crate::uniforms();
+        let dims = [21, 13, 18];
+        let vol = tvr_volume::Densities {
+            dims,
+            data: (0..dims.iter().product())
+                .map(|_| ((next() * 4095.0).round() / 4095.0) as f32)
+                .collect(),
+        };
+        let field = crate::Field::whole(&vol);
+        let bricks = crate::Bricks::new(&field, Some(4095.0));
+        let field = field.with_bricks(&bricks);
+        let grid = crate::field::brick_grid(dims);
+        let (bricked, bricked16, inv_levels) = field.brick_views();
+        assert!(!bricked16.is_empty(), "the test needs the u16 copy");
+        // Every third brick empty; or no flags at all (as the ceiling).
+        let flags: Vec<i32> = (0..grid.iter().product())
+            .map(|b| (b % 3 == 1) as i32)
+            .collect();
+        let mut live = std::collections::BTreeMap::new();
+        for empty in [&flags[..], &[]] {
+            let k = LightKernel {
+                data: field.data,
+                bricked,
+                bricked16,
+                inv_levels,
+                dims,
+                origin: [0; 3],
+                global: dims,
+                empty,
+                bricks: grid,
+                brick_origin: [0; 3],
+                xs: &[0.0, f64::INFINITY],
+                alpha0: &[0.0],
+                slope: &[0.0],
+                start: &[0],
+                // A region smaller than the grid, so some lanes are not owned.
+                vlo: [-0.5, 2.0, -0.5],
+                vhi: [19.5, 12.5, 14.0],
+                closed: [true, true, false],
+                stop: 0.0,
+                base: tvr_scene::DVec3::ZERO,
+                step: tvr_scene::DVec3::ZERO,
+                exponent: 0.0,
+            };
+            for case in 0..2000 {
+                // Voxel indices a little beyond the grid on every side.
+                let v: [[f64; 8]; 3] = std::array::from_fn(|a| {
+                    std::array::from_fn(|_| next() * (dims[a] as f64 + 2.0) - 1.5)
+                });
+                let m = (next() * 256.0) as u8;
+                // SAFETY: the CPU has AVX2 and FMA (checked above).
+                let (pair, two) = unsafe { pair_and_two(&k, v, m) };
+                for lane in 0..8 {
+                    assert_eq!(
+                        (pair[0][lane].to_bits(), pair[1][lane]),
+                        (two[0][lane].to_bits(), two[1][lane]),
+                        "case {case}, lane {lane}, flags {}: {:?}",
+                        !empty.is_empty(),
+                        v.map(|a| a[lane])
+                    );
+                }
+                *live.entry(empty.is_empty()).or_insert(0) +=
+                    two[1].iter().filter(|&&l| l == 1.0).count();
+            }
+        }
+        // Not vacuous: many lanes sampled, and the flags cleared some.
+        let (with_flags, without) = (live[&false], live[&true]);
+        assert!(with_flags > 2000 && without > with_flags + 1000, "{live:?}");
     }
 
     #[test]
