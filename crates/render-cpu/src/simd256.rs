@@ -874,10 +874,10 @@ pub(crate) unsafe fn eye_block(
     n
 }
 
-/// One row of the ceiling's samples (see `ceiling.rs`), four at a time
-/// through the block kernels' sampler: voxel indices `first + i·step`
-/// clamped to the grid, `i < n` (the last `n mod 4` left out); returns
-/// their sum and how many it took.
+/// One row of the ceiling's samples (see `ceiling.rs`), eight at a time
+/// (then four) through the block kernels' sampler: voxel indices
+/// `first + i·step` clamped to the grid, `i < n` (the last `n mod 4` left
+/// out); returns their sum and how many it took.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA, and `k.fits256()`.
