@@ -127,3 +127,20 @@ fn render_pass_64cube_128px(b: Bencher, skip: bool) {
         )
     });
 }
+
+/// The forward-scattering blur of a 512² light buffer at σ = 6.7 texels
+/// (the CT head's at `--scattering 0.3`: 43 taps), all threads.
+#[divan::bench]
+fn scattering_blur_512(b: Bencher) {
+    let res = 512;
+    let t: Vec<f64> = (0..res * res)
+        .map(|i| {
+            ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11) as f64 / (1u64 << 53) as f64
+        })
+        .collect();
+    let mut light = LightBuffer { res, t };
+    b.bench_local(|| {
+        light.blur(6.7);
+        black_box(&light.t);
+    });
+}

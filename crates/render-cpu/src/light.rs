@@ -2,6 +2,7 @@
 //! origin perpendicular to `l`, its bilinear lookup, and the optional
 //! forward-scattering blur.
 
+use rayon::prelude::*;
 use tvr_scene::DVec3;
 use tvr_slicing::LightFrame;
 
@@ -56,7 +57,11 @@ impl LightBuffer {
     }
 
     /// Forward scattering: `T ← G_σ ∗ T`, a separable normalised Gaussian of
-    /// `sigma` texels truncated at `⌈3σ⌉`, clamp-to-edge.
+    /// `sigma` texels truncated at `⌈3σ⌉`, clamp-to-edge: along rows into a
+    /// scratch map, then along columns back. Both passes run over rows in
+    /// parallel, [`LANES`] outputs at a time in registers over all the taps
+    /// (which vectorises); each output is still the sum over the taps in
+    /// order, so the result is the plain loops' bit for bit.
     pub fn blur(&mut self, sigma: f64) {
         let radius = (3.0 * sigma).ceil() as isize;
         if radius <= 0 || sigma <= 0.0 {
@@ -68,28 +73,116 @@ impl LightBuffer {
         let sum: f64 = w.iter().sum();
         let w: Vec<f64> = w.iter().map(|x| x / sum).collect();
         let r = self.res;
-        let last = r as isize - 1;
+        let tasks = r.div_ceil(8 * rayon::current_num_threads()).max(1);
         let mut tmp = vec![0.0; r * r];
-        for j in 0..r {
-            for i in 0..r {
-                let mut acc = 0.0;
-                for (k, wk) in w.iter().enumerate() {
-                    let ii = (i as isize + k as isize - radius).clamp(0, last) as usize;
-                    acc += wk * self.t[ii + r * j];
-                }
-                tmp[i + r * j] = acc;
-            }
-        }
-        for j in 0..r {
-            for i in 0..r {
-                let mut acc = 0.0;
-                for (k, wk) in w.iter().enumerate() {
+        let src = &self.t;
+        tmp.par_chunks_mut(r)
+            .with_max_len(tasks)
+            .enumerate()
+            .for_each_init(Vec::new, |ext, (j, out)| {
+                blur_row(&src[j * r..(j + 1) * r], out, &w, ext)
+            });
+        let tmp = &tmp;
+        let last = r as isize - 1;
+        self.t
+            .par_chunks_mut(r)
+            .with_max_len(tasks)
+            .enumerate()
+            .for_each_init(Vec::new, |rows, (j, out)| {
+                rows.clear();
+                rows.extend((0..w.len()).map(|k| {
                     let jj = (j as isize + k as isize - radius).clamp(0, last) as usize;
-                    acc += wk * tmp[i + r * jj];
-                }
-                self.t[i + r * j] = acc;
-            }
+                    &tmp[jj * r..(jj + 1) * r]
+                }));
+                blur_column(rows, out, &w);
+            });
+    }
+}
+
+/// Row `src` blurred by the taps `w` (`2·radius + 1`, centred) into `out`,
+/// clamp-to-edge: `out[i] = Σ_k w_k · src[clamp(i + k − radius)]`, `k` in
+/// order. `ext` is scratch.
+fn blur_row(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { blur_row_avx2(src, out, w, ext) };
+    }
+    blur_row_body(src, out, w, ext)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn blur_row_avx2(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+    blur_row_body(src, out, w, ext)
+}
+
+#[inline(always)]
+fn blur_row_body(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+    let (n, radius) = (src.len(), w.len() / 2);
+    // The row padded with its end texels (clamp-to-edge), then zeros to a
+    // whole block: `ext[i + k] = src[clamp(i + k − radius)]`.
+    ext.clear();
+    ext.extend(std::iter::repeat_n(src[0], radius));
+    ext.extend_from_slice(src);
+    ext.extend(std::iter::repeat_n(src[n - 1], radius));
+    ext.resize(n + 2 * radius + LANES, 0.0);
+    for (i, out) in out.chunks_mut(LANES).enumerate() {
+        let mut acc = [0.0; LANES];
+        for (k, &wk) in w.iter().enumerate() {
+            tap(&mut acc, wk, &ext[i * LANES + k..]);
         }
+        out.copy_from_slice(&acc[..out.len()]);
+    }
+}
+
+/// Rows `rows` (one per tap, already clamped to the map) summed with the
+/// taps `w` into `out`: `out[i] = Σ_k w_k · rows_k[i]`, `k` in order.
+fn blur_column(rows: &[&[f64]], out: &mut [f64], w: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { blur_column_avx2(rows, out, w) };
+    }
+    blur_column_body(rows, out, w)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn blur_column_avx2(rows: &[&[f64]], out: &mut [f64], w: &[f64]) {
+    blur_column_body(rows, out, w)
+}
+
+#[inline(always)]
+fn blur_column_body(rows: &[&[f64]], out: &mut [f64], w: &[f64]) {
+    let n = out.len();
+    let whole = n - n % LANES;
+    for i in (0..whole).step_by(LANES) {
+        let mut acc = [0.0; LANES];
+        for (row, &wk) in rows.iter().zip(w) {
+            tap(&mut acc, wk, &row[i..]);
+        }
+        out[i..i + LANES].copy_from_slice(&acc);
+    }
+    for i in whole..n {
+        out[i] = rows
+            .iter()
+            .zip(w)
+            .fold(0.0, |acc, (row, &wk)| acc + wk * row[i]);
+    }
+}
+
+/// Outputs a blur step keeps in registers: eight `ymm` sums, enough to
+/// hide the adds' latency (16 measured 1.3 times slower a frame).
+const LANES: usize = 32;
+
+/// `acc[l] += wk · x[l]` for the block's lanes (separate multiply and add,
+/// as the plain loops round).
+#[inline(always)]
+fn tap(acc: &mut [f64; LANES], wk: f64, x: &[f64]) {
+    let x: &[f64; LANES] = x[..LANES].try_into().expect("a whole block");
+    for (a, &x) in acc.iter_mut().zip(x) {
+        *a += wk * x;
     }
 }
 
@@ -109,6 +202,28 @@ pub fn scatter_sigma(strength: f64, spacing: f64, l_dot_h: f64, frame: &LightFra
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn blur_equals_the_references_plain_loops_bit_for_bit() {
+        let mut next = crate::uniforms();
+        // Maps smaller than the kernel, about its size, and larger; widths
+        // of under a texel to several.
+        for (case, &res) in [1usize, 2, 3, 5, 8, 13, 21, 40, 64].iter().enumerate() {
+            for &sigma in &[0.2, 0.7, 1.5, 3.3, 6.0] {
+                let t: Vec<f64> = (0..res * res).map(|_| next()).collect();
+                let mut got = LightBuffer { res, t: t.clone() };
+                got.blur(sigma);
+                let mut want = t;
+                crate::reference::blur(&mut want, res, sigma);
+                let same = got
+                    .t
+                    .iter()
+                    .zip(&want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "case {case}: R = {res}, σ = {sigma}");
+            }
+        }
+    }
 
     #[test]
     fn blur_conserves_a_constant_and_spreads_a_spike() {

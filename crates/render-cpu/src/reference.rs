@@ -60,7 +60,7 @@ fn inside(u: DVec3) -> bool {
 }
 
 /// Separable Gaussian of `sigma` texels, truncated at `⌈3σ⌉`, clamp-to-edge.
-fn blur(light: &mut [f64], res: usize, sigma: f64) {
+pub(crate) fn blur(light: &mut [f64], res: usize, sigma: f64) {
     let rad = (3.0 * sigma).ceil() as isize;
     if rad <= 0 {
         return;
