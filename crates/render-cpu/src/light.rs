@@ -64,7 +64,7 @@ impl LightBuffer {
     /// order, so the result is the plain loops' bit for bit.
     pub fn blur(&mut self, sigma: f64) {
         let radius = (3.0 * sigma).ceil() as isize;
-        if radius <= 0 || sigma <= 0.0 {
+        if radius <= 0 || sigma <= 0.0 || self.res == 0 {
             return;
         }
         let w: Vec<f64> = (-radius..=radius)
@@ -208,7 +208,7 @@ mod tests {
         let mut next = crate::uniforms();
         // Maps smaller than the kernel, about its size, and larger; widths
         // of under a texel to several.
-        for (case, &res) in [1usize, 2, 3, 5, 8, 13, 21, 40, 64].iter().enumerate() {
+        for (case, &res) in [0usize, 1, 2, 3, 5, 8, 13, 21, 40, 64].iter().enumerate() {
             for &sigma in &[0.2, 0.7, 1.5, 3.3, 6.0] {
                 let t: Vec<f64> = (0..res * res).map(|_| next()).collect();
                 let mut got = LightBuffer { res, t: t.clone() };
