@@ -561,6 +561,15 @@ pub(crate) unsafe fn light_row(
     n
 }
 
+/// Of the groups of four `g` and `g + 1` in the step `c0..=c1`, those
+/// there are: `(half, first pixel, lanes in the step)`.
+fn pair_groups(c0: usize, c1: usize, g: usize) -> impl Iterator<Item = (usize, usize, u8)> {
+    (0..2)
+        .map(move |h| (h, c0 + 4 * (g + h)))
+        .take_while(move |&(_, i)| i <= c1)
+        .map(move |(h, i)| (h, i, lanes_below::<4>(c1 + 1 - i) as u8))
+}
+
 /// Pixels or texels one step of the block kernels takes over all slices.
 const BLOCK_CHUNK: usize = 64;
 /// Groups of four in a step.
@@ -596,12 +605,7 @@ pub(crate) unsafe fn light_block(
         // Groups in pairs, for the eight-lane sampler.
         for g in (0..groups).step_by(2) {
             let mut live = [0u8; 2];
-            for h in 0..2 {
-                let i = c0 + 4 * (g + h);
-                if g + h >= groups {
-                    break;
-                }
-                let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
+            for (h, i, lanes) in pair_groups(c0, c1, g) {
                 masks[g + h] = [0; MAX_BLOCK];
                 // Texels stopped before the block; those stopped within it
                 // are left alone in the second stage.
@@ -716,12 +720,7 @@ pub(crate) unsafe fn eye_block(
             let mut live = [0u8; 2];
             let mut inv_dh = [sp(0.0); 2];
             let mut dv = [[sp(0.0); 3]; 2];
-            for h in 0..2 {
-                let i = c0 + 4 * (g + h);
-                if g + h >= groups {
-                    break;
-                }
-                let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
+            for (h, i, lanes) in pair_groups(c0, c1, g) {
                 masks[g + h] = [0; MAX_BLOCK];
                 let acc = load(lanes, px.alpha.as_ptr().add(i));
                 // Pixels done before the block; those done within it are
