@@ -987,25 +987,39 @@ mod tests {
             .map(|b| (b % 3 == 1) as i32)
             .collect();
         let mut live = std::collections::BTreeMap::new();
-        for empty in [&flags[..], &[]] {
+        // The whole grid, and a region of a larger one (as a rank holds).
+        let cases = [[0; 3], [3, 2, 5]]
+            .into_iter()
+            .flat_map(|o| [(o, &flags[..]), (o, &[][..])]);
+        for (origin, empty) in cases {
+            let shift = |x: [f64; 3]| std::array::from_fn(|a| x[a] + origin[a] as f64);
+            // Owned lanes stay on held voxels: a region's own box starts at
+            // or past its first held voxel (the clamp below 0 is the
+            // volume's edge only).
+            let whole = origin == [0; 3];
+            let lo = if whole {
+                [-0.5, 2.0, -0.5]
+            } else {
+                [0.0, 2.0, 0.3]
+            };
             let k = LightKernel {
                 data: field.data,
                 bricked,
                 bricked16,
                 inv_levels,
                 dims,
-                origin: [0; 3],
-                global: dims,
+                origin,
+                global: std::array::from_fn(|a| dims[a] + origin[a] + 4 * usize::from(!whole)),
                 empty,
                 bricks: grid,
-                brick_origin: [0; 3],
+                brick_origin: origin,
                 xs: &[0.0, f64::INFINITY],
                 alpha0: &[0.0],
                 slope: &[0.0],
                 start: &[0],
                 // A region smaller than the grid, so some lanes are not owned.
-                vlo: [-0.5, 2.0, -0.5],
-                vhi: [19.5, 12.5, 14.0],
+                vlo: shift(lo),
+                vhi: shift([19.5, 12.5, 14.0]),
                 closed: [true, true, false],
                 stop: 0.0,
                 base: tvr_scene::DVec3::ZERO,
@@ -1015,7 +1029,9 @@ mod tests {
             for case in 0..2000 {
                 // Voxel indices a little beyond the grid on every side.
                 let v: [[f64; 8]; 3] = std::array::from_fn(|a| {
-                    std::array::from_fn(|_| next() * (dims[a] as f64 + 2.0) - 1.5)
+                    std::array::from_fn(|_| {
+                        origin[a] as f64 + next() * (dims[a] as f64 + 2.0) - 1.5
+                    })
                 });
                 let m = (next() * 256.0) as u8;
                 // SAFETY: the CPU has AVX2 and FMA (checked above).
@@ -1024,7 +1040,7 @@ mod tests {
                     assert_eq!(
                         (pair[0][lane].to_bits(), pair[1][lane]),
                         (two[0][lane].to_bits(), two[1][lane]),
-                        "case {case}, lane {lane}, flags {}: {:?}",
+                        "case {case}, lane {lane}, origin {origin:?}, flags {}: {:?}",
                         !empty.is_empty(),
                         v.map(|a| a[lane])
                     );
