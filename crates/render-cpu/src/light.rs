@@ -63,8 +63,27 @@ impl LightBuffer {
     /// (which vectorises); each output is still the sum over the taps in
     /// order, so the result is the plain loops' bit for bit.
     pub fn blur(&mut self, sigma: f64) {
+        self.blur_of(sigma, None)
+    }
+
+    /// [`Self::blur`] of the map whose row `j` is this buffer's where
+    /// `own[j]` and `other`'s elsewhere, into this buffer: rows that an
+    /// update left as they were in `other` need no copy first.
+    pub fn blur_over(&mut self, sigma: f64, other: &LightBuffer, own: &[bool]) {
+        assert!(other.res == self.res && own.len() == self.res);
+        self.blur_of(sigma, Some((other, own)))
+    }
+
+    fn blur_of(&mut self, sigma: f64, src: Option<(&LightBuffer, &[bool])>) {
         let radius = (3.0 * sigma).ceil() as isize;
         if radius <= 0 || sigma <= 0.0 || self.res == 0 {
+            if let Some((other, own)) = src {
+                // No blur: the map itself.
+                let r = self.res;
+                for (j, _) in own.iter().enumerate().filter(|(_, &o)| !o) {
+                    self.t[j * r..(j + 1) * r].copy_from_slice(&other.t[j * r..(j + 1) * r]);
+                }
+            }
             return;
         }
         let w: Vec<f64> = (-radius..=radius)
@@ -75,13 +94,15 @@ impl LightBuffer {
         let r = self.res;
         let tasks = r.div_ceil(8 * rayon::current_num_threads()).max(1);
         let mut tmp = vec![0.0; r * r];
-        let src = &self.t;
+        let mine = &self.t;
+        let input = |j: usize| match src {
+            Some((other, own)) if !own[j] => &other.t[j * r..(j + 1) * r],
+            _ => &mine[j * r..(j + 1) * r],
+        };
         tmp.par_chunks_mut(r)
             .with_max_len(tasks)
             .enumerate()
-            .for_each_init(Vec::new, |ext, (j, out)| {
-                blur_row(&src[j * r..(j + 1) * r], out, &w, ext)
-            });
+            .for_each_init(Vec::new, |ext, (j, out)| blur_row(input(j), out, &w, ext));
         let tmp = &tmp;
         let last = r as isize - 1;
         self.t
@@ -202,6 +223,28 @@ pub fn scatter_sigma(strength: f64, spacing: f64, l_dot_h: f64, frame: &LightFra
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn blur_over_another_buffer_equals_the_blur_of_the_rows_it_names() {
+        let mut next = crate::uniforms();
+        for &(res, sigma) in &[(9usize, 1.2), (16, 0.1), (33, 2.5), (5, 0.0)] {
+            let map = |next: &mut dyn FnMut() -> f64| LightBuffer {
+                res,
+                t: (0..res * res).map(|_| next()).collect(),
+            };
+            let (mine, other) = (map(&mut next), map(&mut next));
+            let own: Vec<bool> = (0..res).map(|_| next() < 0.5).collect();
+            // The map it names, built row by row, then blurred.
+            let mut want = mine.clone();
+            for (j, _) in own.iter().enumerate().filter(|(_, &o)| !o) {
+                want.t[j * res..(j + 1) * res].copy_from_slice(&other.t[j * res..(j + 1) * res]);
+            }
+            want.blur(sigma);
+            let mut got = mine;
+            got.blur_over(sigma, &other, &own);
+            assert!(got == want, "R = {res}, σ = {sigma}");
+        }
+    }
 
     #[test]
     fn blur_equals_the_references_plain_loops_bit_for_bit() {

@@ -737,6 +737,30 @@ impl<'a> Ctx<'a> {
                     .map(|(dj, row)| update(b.y0 + dj, row))
                     .sum()
             }
+            Some((src, _)) if self.shading.scattering > 0.0 => {
+                // The blur rewrites every texel: only the rows the update
+                // changes take T_k first; the blur reads the others from
+                // `src` (the stale bookkeeping is all-texels here anyway).
+                let mut own = vec![false; r];
+                let count = light
+                    .t
+                    .par_chunks_mut(r)
+                    .zip(own.par_iter_mut())
+                    .with_max_len(rows_per_task(r))
+                    .enumerate()
+                    .map(|(j, (row, own))| {
+                        if span(j).is_none() {
+                            return 0;
+                        }
+                        *own = true;
+                        row.copy_from_slice(&src.t[j * r..(j + 1) * r]);
+                        update(j, row)
+                    })
+                    .sum();
+                self.samples.fetch_add(count, Ordering::Relaxed);
+                light.blur_over(self.scatter_sigma(), src, &own);
+                return;
+            }
             Some((src, touched)) => {
                 let (mut y0, mut y1) = touched.rows;
                 if let Some(b) = b {
@@ -767,13 +791,18 @@ impl<'a> Ctx<'a> {
         };
         self.samples.fetch_add(count, Ordering::Relaxed);
         if self.shading.scattering > 0.0 {
-            light.blur(scatter_sigma(
-                self.shading.scattering,
-                self.plan.spacing,
-                self.plan.l_dot_h(),
-                &self.plan.light,
-            ));
+            light.blur(self.scatter_sigma());
         }
+    }
+
+    /// The scattering blur's width in texels.
+    fn scatter_sigma(&self) -> f64 {
+        scatter_sigma(
+            self.shading.scattering,
+            self.plan.spacing,
+            self.plan.l_dot_h(),
+            &self.plan.light,
+        )
     }
 
     /// Where slice `k`'s light samples lie: the light sample of texel
