@@ -703,8 +703,10 @@ impl<'a> Ctx<'a> {
     /// `T_{k+1} = T_k·(1 − α'_light)` over the texels slice `k`'s polygon
     /// covers, then the scattering blur: in place, or (with `from`) from
     /// `T_k` in `from` into `light`, which holds `T_{k−1}` and so first
-    /// takes `T_k` over the texels the previous update wrote (`touched`).
-    /// The second form reads `T_k` while the eye pass draws with it.
+    /// takes `T_k` over the texels the previous update wrote (`touched`);
+    /// with scattering, whose blur rewrites every texel, only the rows the
+    /// update changes take `T_k`, and the blur reads the others from
+    /// `from`. The second form reads `T_k` while the eye pass draws with it.
     fn light_slice(
         &self,
         light: &mut LightBuffer,
