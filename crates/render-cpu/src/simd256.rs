@@ -320,9 +320,10 @@ impl LightKernel<'_> {
             pairs16x8(d, base, A * A, full),
             pairs16x8(d, base, A * A + A, full),
         ];
-        // Written out, not `q.map(…)`: closures around intrinsics are not
-        // inlined into the AVX2 caller, and each became a call (the first
-        // build of this sampler took 2.7 times as long a frame).
+        // Written out, not `q.map(…)`: as a closure these intrinsics were
+        // not inlined into the AVX2 caller but called (`objdump` showed the
+        // calls; the first build of this sampler took 2.7 times as long a
+        // frame).
         let lo = [
             _mm256_castsi256_si128(q[0]),
             _mm256_castsi256_si128(q[1]),
