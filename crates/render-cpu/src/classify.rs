@@ -129,22 +129,47 @@ impl Classifier {
                 .unzip()
         };
         let lines: [(Vec<f64>, Vec<f64>); 4] = std::array::from_fn(line);
-        let few = (ends.len() <= 32).then(|| {
-            let pad = |v: &[f64], fill: f64| -> [f64; 32] {
-                std::array::from_fn(|i| v.get(i).copied().unwrap_or(fill))
-            };
-            Box::new(Few {
-                segments: ends.len(),
-                wide: ends.len() > 16,
-                ends: pad(&ends, f64::INFINITY),
-                c0: std::array::from_fn(|c| pad(&lines[c].0, 0.0)),
-                slope: std::array::from_fn(|c| pad(&lines[c].1, 0.0)),
+        // The in-register tables of segments `s0..=s1`, for densities
+        // clamped to `[lo, hi]`.
+        let few_of = |s0: usize, s1: usize, lo: f64, hi: f64| {
+            let n = s1 + 1 - s0;
+            (n <= 32).then(|| {
+                let pad = |v: &[f64], fill: f64| -> [f64; 32] {
+                    std::array::from_fn(|i| v[s0..=s1].get(i).copied().unwrap_or(fill))
+                };
+                // The last kept segment reaches to +∞ (no end compared).
+                let mut kept_ends = pad(&ends, f64::INFINITY);
+                kept_ends[n - 1] = f64::INFINITY;
+                Box::new(Few {
+                    segments: n,
+                    wide: n > 16,
+                    ends: kept_ends,
+                    c0: std::array::from_fn(|c| pad(&lines[c].0, 0.0)),
+                    slope: std::array::from_fn(|c| pad(&lines[c].1, 0.0)),
+                    first: s0,
+                    lo,
+                    hi,
+                })
             })
-        });
+        };
+        let few = few_of(0, n, f64::NEG_INFINITY, f64::INFINITY);
         // The runs of segments of zero opacity at either end.
         let zero = |s: usize| lines[3].0[s] == 0.0 && lines[3].1[s] == 0.0;
         let below = (0..ends.len()).take_while(|&s| zero(s)).last();
         let above = (0..ends.len()).rev().take_while(|&s| zero(s)).last();
+        // What a sample the kernels classify can fall in: a density at or
+        // above the zero run below and under the zero run above. Clamped
+        // to the first and last control point (the curves are constant
+        // beyond them), the constant end segments drop out too: segment
+        // 1 holds `xs[0]` and segment n − 1 reaches `xs[n − 1]`, where its
+        // line takes the last point's value up to rounding.
+        let s0 = below.map_or(1, |b| b + 1).max(1);
+        let s1 = above.map_or(n - 1, |a| a.saturating_sub(1)).min(n - 1);
+        let shown = if n >= 2 && s0 <= s1 {
+            few_of(s0, s1, self.xs[0], self.xs[n - 1])
+        } else {
+            few.clone()
+        };
         Fine {
             few,
             bins,
@@ -162,6 +187,7 @@ impl Classifier {
             ends,
             c0: lines.clone().map(|l| l.0),
             slope: lines.map(|l| l.1),
+            shown,
         }
     }
 
@@ -237,6 +263,12 @@ pub struct Fine {
     /// With at most 32 segments, the same tables padded to 32 entries,
     /// small enough for in-register lookups (permutes instead of gathers).
     pub few: Option<Box<Few>>,
+    /// The in-register tables of only the segments a classified sample can
+    /// fall in (density in `[zero_below, zero_above)`, clamped to the
+    /// first and last control point), where those are at most 32: fewer
+    /// compares and permutes a sample for the AVX2 kernels (on the CT
+    /// head's curves 6 segments instead of 9).
+    pub shown: Option<Box<Few>>,
 }
 
 /// The tables of at most 32 segments, each padded to 32 entries (`ends`
@@ -252,6 +284,12 @@ pub struct Few {
     /// Per channel, the lines of [`Fine::c0`] and [`Fine::slope`].
     pub c0: [[f64; 32]; 4],
     pub slope: [[f64; 32]; 4],
+    /// The first segment of [`Fine`]'s that entry 0 holds.
+    pub first: usize,
+    /// Densities are clamped to `[lo, hi]` before the lookups (`±∞` for
+    /// all segments; else the curves are constant beyond).
+    pub lo: f64,
+    pub hi: f64,
 }
 
 impl Fine {
@@ -316,6 +354,26 @@ mod tests {
             let s = f.segment(d);
             for k in 0..4 {
                 let v = f.c0[k][s] + f.slope[k][s] * d;
+                assert!((v - c.rgba(d)[k]).abs() < 1e-12, "d = {d}, channel {k}");
+            }
+        }
+        // The shown tables: of the 9 segments (8 control-point densities),
+        // those from the opacity's first point 0.2 to the last point 1.0,
+        // and their lines give the curves' values from 0.2 on, beyond 1
+        // too (clamped).
+        let few = f.few.as_deref().unwrap();
+        let shown = f.shown.as_deref().unwrap();
+        assert_eq!((few.segments, shown.segments, shown.first), (9, 5, 3));
+        assert_eq!((shown.lo, shown.hi), (0.0, 1.0));
+        for i in 0..=10_000 {
+            let d = 0.2 + i as f64 / 10_000.0;
+            let dc = d.clamp(shown.lo, shown.hi);
+            let s = shown.ends[..shown.segments - 1]
+                .iter()
+                .filter(|&&e| e <= dc)
+                .count();
+            for k in 0..4 {
+                let v = shown.c0[k][s] + shown.slope[k][s] * dc;
                 assert!((v - c.rgba(d)[k]).abs() < 1e-12, "d = {d}, channel {k}");
             }
         }

@@ -382,28 +382,34 @@ enum Seg<'f> {
     /// Per 64-bit lane, the 32-bit indices `(2s, 2s + 1)` of entry
     /// `s mod 4` of a register of four `f64`, and `s`'s bits 2 and 3 in the
     /// sign bits (for blends between the registers).
+    /// And the densities clamped to the tables' `[lo, hi]`.
     Regs {
         few: &'f Few,
         pair: __m256i,
         bit2: __m256d,
         bit3: __m256d,
+        d: __m256d,
     },
 }
 
-/// Whether the curves take the in-register lookups: at most 16 segments,
-/// so a table is four registers of four `f64`.
+/// Whether the curves take the in-register lookups: at most 16 of the
+/// segments a classified sample can fall in ([`Fine::shown`]), so a table
+/// is four registers of four `f64`.
 #[inline(always)]
 fn in_registers(f: &Fine) -> Option<&Few> {
-    f.few.as_deref().filter(|few| few.segments <= 16)
+    f.shown.as_deref().filter(|few| few.segments <= 16)
 }
 
-/// The curve segment of four densities (lanes of `m`). With few segments,
-/// the number of segment ends at or below `d`, by one compare per end
+/// The curve segment of four densities (lanes of `m`, each density in
+/// `[f.zero_below, f.zero_above)`, as [`may_show`] leaves them). With few
+/// segments, the number of the shown segments' ends at or below `d`
+/// (clamped to the first and last control point), by one compare per end
 /// (no memory reads); else by the fine binning: `start + (d ≥ next)`,
 /// then on through `ends` where a bin holds several starts.
 #[inline(always)]
 unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg<'_> {
     if let Some(few) = in_registers(f) {
+        let d = _mm256_min_pd(_mm256_max_pd(d, sp(few.lo)), sp(few.hi));
         let mut s = _mm256_setzero_si256();
         for &end in &few.ends[..few.segments - 1] {
             // Lanes are −1 where set: subtracting them adds one.
@@ -417,6 +423,7 @@ unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg<'_> {
             pair: _mm256_or_si256(lo, hi),
             bit2: _mm256_castsi256_pd(_mm256_slli_epi64::<61>(s)),
             bit3: _mm256_castsi256_pd(_mm256_slli_epi64::<60>(s)),
+            d,
         };
     }
     let top = f.bins as f64 - 1.0;
@@ -481,6 +488,7 @@ unsafe fn channel(f: &Fine, c: usize, s: Seg<'_>, d: __m256d, m: __m256d) -> __m
             pair,
             bit2,
             bit3,
+            d,
         } => {
             let n = few.segments;
             _mm256_fmadd_pd(
@@ -1065,41 +1073,58 @@ mod tests {
             return;
         }
         let mut next = crate::uniforms();
-        // 1 to 24 segments: one, two, three and four registers of the
-        // in-register tables (up to 16), then the gathers.
-        for points in 0..24usize {
+        // 1 to 24 shown segments: one, two, three and four registers of
+        // the in-register tables (up to 16), then the gathers; with a run
+        // of zero opacity below, above or neither (the shown tables leave
+        // those out).
+        let mut seen = [false; 5];
+        for points in 0..26usize {
             let alpha = if points == 0 {
                 Curve::constant(0.3)
             } else {
                 let pts = (0..points)
-                    .map(|i| ((i as f64 + 0.5 + 0.4 * next()) / points as f64, next()))
+                    .map(|i| {
+                        let x = (i as f64 + 0.5 + 0.4 * next()) / points as f64;
+                        let zero = points > 3
+                            && match points % 3 {
+                                1 => i < 2,
+                                2 => i + 2 >= points,
+                                _ => false,
+                            };
+                        (x, if zero { 0.0 } else { 0.05 + 0.95 * next() })
+                    })
                     .collect();
                 Curve::new(pts).unwrap()
             };
             let tf = TransferFunction {
                 curves: [
                     Curve::constant(0.9),
-                    Curve::constant(0.5),
+                    Curve::new(vec![(0.1, 0.3), (0.8, 0.7)]).unwrap(),
                     Curve::constant(0.2),
                     alpha,
                 ],
             };
             let cls = Classifier::new(&tf);
             let fine = cls.fine();
-            let segments = fine.ends.len();
+            let shown = fine.shown.as_deref().unwrap();
+            let segments = shown.segments;
             assert_eq!(
                 in_registers(&fine).is_some(),
                 segments <= 16,
                 "{points} points"
             );
+            seen[segments.div_ceil(4).min(5) - 1] = true;
+            let (lo, hi) = (fine.zero_below.max(-0.2), fine.zero_above.min(1.2));
             for _ in 0..500 {
-                // Some densities exactly at the segment starts.
+                // Densities the kernels classify, beyond the control
+                // points too, some exactly at the segment starts.
                 let d: [f64; 4] = std::array::from_fn(|_| {
                     let u = next();
-                    if u < 0.2 && segments > 1 {
-                        fine.ends[(u * 5.0 * (segments - 1) as f64) as usize]
+                    let at = fine.ends[(next() * (fine.ends.len() - 1) as f64) as usize];
+                    if u < 0.2 && at >= lo && at < hi {
+                        at
                     } else {
-                        u
+                        lo + (hi - lo) * next()
                     }
                 });
                 // SAFETY: the CPU has AVX2 and FMA (checked above).
@@ -1118,5 +1143,6 @@ mod tests {
                 }
             }
         }
+        assert_eq!(seen, [true; 5], "one to four registers and the gathers");
     }
 }
