@@ -140,6 +140,12 @@ impl Classifier {
                 // The last kept segment reaches to +∞ (no end compared).
                 let mut kept_ends = pad(&ends, f64::INFINITY);
                 kept_ends[n - 1] = f64::INFINITY;
+                // A channel of one value over all kept segments.
+                let constant = std::array::from_fn(|c| {
+                    let (c0, slope) = (&lines[c].0[s0..=s1], &lines[c].1[s0..=s1]);
+                    (slope.iter().all(|&s| s == 0.0) && c0.iter().all(|&v| v == c0[0]))
+                        .then_some(c0[0])
+                });
                 Box::new(Few {
                     segments: n,
                     wide: n > 16,
@@ -149,6 +155,7 @@ impl Classifier {
                     first: s0,
                     lo,
                     hi,
+                    constant,
                 })
             })
         };
@@ -290,6 +297,9 @@ pub struct Few {
     /// all segments; else the curves are constant beyond).
     pub lo: f64,
     pub hi: f64,
+    /// Per channel, its one value where it is constant over these
+    /// segments (so its lookups can be left out).
+    pub constant: [Option<f64>; 4],
 }
 
 impl Fine {
@@ -365,6 +375,10 @@ mod tests {
         let shown = f.shown.as_deref().unwrap();
         assert_eq!((few.segments, shown.segments, shown.first), (9, 5, 3));
         assert_eq!((shown.lo, shown.hi), (0.0, 1.0));
+        // Blue is 0.4 everywhere; red and green vary where samples are
+        // classified.
+        assert_eq!(shown.constant, [None, None, Some(0.4), None]);
+        assert_eq!(few.constant, [None, None, Some(0.4), None]);
         for i in 0..=10_000 {
             let d = 0.2 + i as f64 / 10_000.0;
             let dc = d.clamp(shown.lo, shown.hi);

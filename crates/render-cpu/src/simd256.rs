@@ -490,6 +490,9 @@ unsafe fn channel(f: &Fine, c: usize, s: Seg<'_>, d: __m256d, m: __m256d) -> __m
             bit3,
             d,
         } => {
+            if let Some(v) = few.constant[c] {
+                return sp(v);
+            }
             let n = few.segments;
             _mm256_fmadd_pd(
                 lookup16(&few.slope[c], n, pair, bit2, bit3),
@@ -1078,9 +1081,10 @@ mod tests {
         // of zero opacity below, above or neither (the shown tables leave
         // those out).
         let mut seen = [false; 5];
+        let (mut constant_red, mut varying_red) = (false, false);
         for points in 0..26usize {
             let alpha = if points == 0 {
-                Curve::constant(0.3)
+                Curve::new(vec![(0.5, 0.3)]).unwrap()
             } else {
                 let pts = (0..points)
                     .map(|i| {
@@ -1098,9 +1102,14 @@ mod tests {
             };
             let tf = TransferFunction {
                 curves: [
-                    Curve::constant(0.9),
+                    // Constant (0.9) from 0.05 on: over the shown
+                    // segments only where a zero run below reaches there.
+                    // No curve has a point at 0 or 1, so densities below
+                    // the first point (0.02) and above the last are
+                    // clamped to them.
+                    Curve::new(vec![(0.02, 0.1), (0.05, 0.9)]).unwrap(),
                     Curve::new(vec![(0.1, 0.3), (0.8, 0.7)]).unwrap(),
-                    Curve::constant(0.2),
+                    Curve::new(vec![(0.6, 0.2)]).unwrap(),
                     alpha,
                 ],
             };
@@ -1114,7 +1123,10 @@ mod tests {
                 "{points} points"
             );
             seen[segments.div_ceil(4).min(5) - 1] = true;
-            let (lo, hi) = (fine.zero_below.max(-0.2), fine.zero_above.min(1.2));
+            constant_red |= shown.constant[0].is_some();
+            varying_red |= shown.constant[0].is_none();
+            // Densities are at least 0; above 1 the curves are constant.
+            let (lo, hi) = (fine.zero_below.max(0.0), fine.zero_above.min(1.2));
             for _ in 0..500 {
                 // Densities the kernels classify, beyond the control
                 // points too, some exactly at the segment starts.
@@ -1144,5 +1156,6 @@ mod tests {
             }
         }
         assert_eq!(seen, [true; 5], "one to four registers and the gathers");
+        assert!(constant_red && varying_red, "red constant and not");
     }
 }
