@@ -12,8 +12,9 @@
 //! group (bit-identical to one group at a time, and 7 % faster a CT-head
 //! frame on Zen 3, whose `f64` index arithmetic cost more than the
 //! gathers' count suggests). The curves' segments by compares in
-//! registers (up to 16 segments) or the fine binning's two lookups
-//! ([`crate::classify::Fine`]).
+//! registers (up to 16 of the segments a classified sample can fall in,
+//! [`crate::classify::Fine::shown`]; a curve constant over them takes no
+//! lookup) or the fine binning's two lookups ([`crate::classify::Fine`]).
 
 #![cfg(target_arch = "x86_64")]
 
