@@ -152,7 +152,6 @@ impl Classifier {
                     ends: kept_ends,
                     c0: std::array::from_fn(|c| pad(&lines[c].0, 0.0)),
                     slope: std::array::from_fn(|c| pad(&lines[c].1, 0.0)),
-                    first: s0,
                     lo,
                     hi,
                     constant,
@@ -291,8 +290,6 @@ pub struct Few {
     /// Per channel, the lines of [`Fine::c0`] and [`Fine::slope`].
     pub c0: [[f64; 32]; 4],
     pub slope: [[f64; 32]; 4],
-    /// The first segment of [`Fine`]'s that entry 0 holds.
-    pub first: usize,
     /// Densities are clamped to `[lo, hi]` before the lookups (`±∞` for
     /// all segments; else the curves are constant beyond).
     pub lo: f64,
@@ -373,7 +370,8 @@ mod tests {
         // too (clamped).
         let few = f.few.as_deref().unwrap();
         let shown = f.shown.as_deref().unwrap();
-        assert_eq!((few.segments, shown.segments, shown.first), (9, 5, 3));
+        assert_eq!((few.segments, shown.segments), (9, 5));
+        assert_eq!(shown.ends[..5], [0.25, 0.3, 0.5, 0.7, f64::INFINITY]);
         assert_eq!((shown.lo, shown.hi), (0.0, 1.0));
         // Blue is 0.4 everywhere; red and green vary where samples are
         // classified.
