@@ -59,7 +59,8 @@ impl LightBuffer {
     /// Forward scattering: `T ← G_σ ∗ T`, a separable normalised Gaussian of
     /// `sigma` texels truncated at `⌈3σ⌉`, clamp-to-edge: along rows into a
     /// scratch map, then along columns back. Both passes run over rows in
-    /// parallel, [`LANES`] outputs at a time in registers over all the taps
+    /// parallel (the column pass over bands of rows, a block of columns at
+    /// a time), [`LANES`] outputs at a time in registers over all the taps
     /// (which vectorises); each output is still the sum over the taps in
     /// order, so the result is the plain loops' bit for bit.
     pub fn blur(&mut self, sigma: f64) {
@@ -93,30 +94,31 @@ impl LightBuffer {
         let w: Vec<f64> = w.iter().map(|x| x / sum).collect();
         let r = self.res;
         let tasks = r.div_ceil(8 * rayon::current_num_threads()).max(1);
-        let mut tmp = vec![0.0; r * r];
+        // The scratch map's rows a cache line longer than the map's, so
+        // that a block's taps (rows `stride` apart) fall in different L1
+        // sets: at 4 KiB apart (512 texels) they all took the same few.
+        let stride = r + 8;
+        let mut tmp = vec![0.0; stride * r];
         let mine = &self.t;
         let input = |j: usize| match src {
             Some((other, own)) if !own[j] => &other.t[j * r..(j + 1) * r],
             _ => &mine[j * r..(j + 1) * r],
         };
-        tmp.par_chunks_mut(r)
+        tmp.par_chunks_mut(stride)
             .with_max_len(tasks)
             .enumerate()
-            .for_each_init(Vec::new, |ext, (j, out)| blur_row(input(j), out, &w, ext));
-        let tmp = &tmp;
-        let last = r as isize - 1;
-        self.t
-            .par_chunks_mut(r)
-            .with_max_len(tasks)
-            .enumerate()
-            .for_each_init(Vec::new, |rows, (j, out)| {
-                rows.clear();
-                rows.extend((0..w.len()).map(|k| {
-                    let jj = (j as isize + k as isize - radius).clamp(0, last) as usize;
-                    &tmp[jj * r..(jj + 1) * r]
-                }));
-                blur_column(rows, out, &w);
+            .for_each_init(Vec::new, |ext, (j, out)| {
+                blur_row(input(j), &mut out[..r], &w, ext)
             });
+        // The column pass in bands of rows, each band column block by
+        // column block: the taps' rows of one block then stay in L1 from
+        // one output row to the next (row by row, each output row read
+        // its taps' whole rows, from L2).
+        let tmp = &tmp;
+        self.t
+            .par_chunks_mut(r * tasks)
+            .enumerate()
+            .for_each(|(b, band)| blur_columns(tmp, stride, b * tasks, band, &w));
     }
 }
 
@@ -157,39 +159,51 @@ fn blur_row_body(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
     }
 }
 
-/// Rows `rows` (one per tap, already clamped to the map) summed with the
-/// taps `w` into `out`: `out[i] = Σ_k w_k · rows_k[i]`, `k` in order.
-fn blur_column(rows: &[&[f64]], out: &mut [f64], w: &[f64]) {
+/// Rows `j0..` of the column pass over the map `tmp` (its rows blurred
+/// already, `stride` apart) by the taps `w` into `band` (whole rows of
+/// the output), clamp-to-edge:
+/// `out[j][i] = Σ_k w_k · tmp[clamp(j + k − radius)][i]`, `k` in order.
+fn blur_columns(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
-        return unsafe { blur_column_avx2(rows, out, w) };
+        return unsafe { blur_columns_avx2(tmp, stride, j0, band, w) };
     }
-    blur_column_body(rows, out, w)
+    blur_columns_body(tmp, stride, j0, band, w)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn blur_column_avx2(rows: &[&[f64]], out: &mut [f64], w: &[f64]) {
-    blur_column_body(rows, out, w)
+unsafe fn blur_columns_avx2(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
+    blur_columns_body(tmp, stride, j0, band, w)
 }
 
 #[inline(always)]
-fn blur_column_body(rows: &[&[f64]], out: &mut [f64], w: &[f64]) {
-    let n = out.len();
-    let whole = n - n % LANES;
+fn blur_columns_body(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
+    let r = tmp.len() / stride;
+    let (radius, last) = ((w.len() / 2) as isize, r as isize - 1);
+    // Row `j + k − radius` of the map, clamped.
+    let row = |j: usize, k: usize| -> &[f64] {
+        let jj = (j as isize + k as isize - radius).clamp(0, last) as usize;
+        &tmp[jj * stride..jj * stride + r]
+    };
+    let whole = r - r % LANES;
     for i in (0..whole).step_by(LANES) {
-        let mut acc = [0.0; LANES];
-        for (row, &wk) in rows.iter().zip(w) {
-            tap(&mut acc, wk, &row[i..]);
+        for (dj, out) in band.chunks_mut(r).enumerate() {
+            let mut acc = [0.0; LANES];
+            for (k, &wk) in w.iter().enumerate() {
+                tap(&mut acc, wk, &row(j0 + dj, k)[i..]);
+            }
+            out[i..i + LANES].copy_from_slice(&acc);
         }
-        out[i..i + LANES].copy_from_slice(&acc);
     }
-    for i in whole..n {
-        out[i] = rows
-            .iter()
-            .zip(w)
-            .fold(0.0, |acc, (row, &wk)| acc + wk * row[i]);
+    for (dj, out) in band.chunks_mut(r).enumerate() {
+        for (i, o) in out.iter_mut().enumerate().skip(whole) {
+            *o = w
+                .iter()
+                .enumerate()
+                .fold(0.0, |acc, (k, &wk)| acc + wk * row(j0 + dj, k)[i]);
+        }
     }
 }
 
