@@ -67,22 +67,27 @@ impl LightBuffer {
         self.blur_of(sigma, None)
     }
 
-    /// [`Self::blur`] of the map whose row `j` is this buffer's where
-    /// `own[j]` and `other`'s elsewhere, into this buffer: rows that an
-    /// update left as they were in `other` need no copy first.
-    pub fn blur_over(&mut self, sigma: f64, other: &LightBuffer, own: &[bool]) {
+    /// [`Self::blur`] of the map whose row `j` is `other`'s, except texels
+    /// `x0..=x1` where `own[j]` is `Some((x0, x1))`, which are this
+    /// buffer's, into this buffer: what an update left as it was in
+    /// `other` needs no copy first.
+    pub fn blur_over(&mut self, sigma: f64, other: &LightBuffer, own: &[Option<(usize, usize)>]) {
         assert!(other.res == self.res && own.len() == self.res);
+        assert!(own.iter().flatten().all(|&(a, z)| a <= z && z < self.res));
         self.blur_of(sigma, Some((other, own)))
     }
 
-    fn blur_of(&mut self, sigma: f64, src: Option<(&LightBuffer, &[bool])>) {
+    fn blur_of(&mut self, sigma: f64, src: Option<(&LightBuffer, &[Option<(usize, usize)>])>) {
         let radius = (3.0 * sigma).ceil() as isize;
-        if radius <= 0 || sigma <= 0.0 || self.res == 0 {
+        let r = self.res;
+        if radius <= 0 || sigma <= 0.0 || r == 0 {
             if let Some((other, own)) = src {
                 // No blur: the map itself.
-                let r = self.res;
-                for (j, _) in own.iter().enumerate().filter(|(_, &o)| !o) {
-                    self.t[j * r..(j + 1) * r].copy_from_slice(&other.t[j * r..(j + 1) * r]);
+                for (j, own) in own.iter().enumerate() {
+                    let (mine, theirs) = (&mut self.t[j * r..(j + 1) * r], &other.t[j * r..]);
+                    let (a, z) = own.unwrap_or((r, r - 1));
+                    mine[..a].copy_from_slice(&theirs[..a]);
+                    mine[z + 1..].copy_from_slice(&theirs[z + 1..r]);
                 }
             }
             return;
@@ -92,7 +97,6 @@ impl LightBuffer {
             .collect();
         let sum: f64 = w.iter().sum();
         let w: Vec<f64> = w.iter().map(|x| x / sum).collect();
-        let r = self.res;
         let tasks = r.div_ceil(8 * rayon::current_num_threads()).max(1);
         // The scratch map's rows a cache line longer than the map's, so
         // that a block's taps (rows `stride` apart) fall in different L1
@@ -100,15 +104,21 @@ impl LightBuffer {
         let stride = r + 8;
         let mut tmp = vec![0.0; stride * r];
         let mine = &self.t;
-        let input = |j: usize| match src {
-            Some((other, own)) if !own[j] => &other.t[j * r..(j + 1) * r],
-            _ => &mine[j * r..(j + 1) * r],
+        // Row `j` of the map: a row, and the texels of this buffer's that
+        // replace a part of it.
+        let input = |j: usize| -> (&[f64], Patched<'_>) {
+            let (at, mine) = (j * r..(j + 1) * r, &mine[j * r..(j + 1) * r]);
+            match src {
+                None => (mine, None),
+                Some((other, own)) => (&other.t[at], own[j].map(|(a, z)| (a, &mine[a..=z]))),
+            }
         };
         tmp.par_chunks_mut(stride)
             .with_max_len(tasks)
             .enumerate()
             .for_each_init(Vec::new, |ext, (j, out)| {
-                blur_row(input(j), &mut out[..r], &w, ext)
+                let (row, patch) = input(j);
+                blur_row(row, patch, &mut out[..r], &w, ext)
             });
         // The column pass in bands of rows, each band column block by
         // column block: the taps' rows of one block then stay in L1 from
@@ -122,33 +132,48 @@ impl LightBuffer {
     }
 }
 
-/// Row `src` blurred by the taps `w` (`2·radius + 1`, centred) into `out`,
-/// clamp-to-edge: `out[i] = Σ_k w_k · src[clamp(i + k − radius)]`, `k` in
-/// order. `ext` is scratch.
-fn blur_row(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+/// A row of the map: `row`, with `patch.1` in place of its texels from
+/// `patch.0` on.
+type Patched<'a> = Option<(usize, &'a [f64])>;
+
+/// Row `src` (with `patch`) blurred by the taps `w` (`2·radius + 1`,
+/// centred) into `out`, clamp-to-edge: `out[i] = Σ_k w_k ·
+/// src[clamp(i + k − radius)]`, `k` in order. `ext` is scratch.
+fn blur_row(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
-        return unsafe { blur_row_avx2(src, out, w, ext) };
+        return unsafe { blur_row_avx2(src, patch, out, w, ext) };
     }
-    blur_row_body(src, out, w, ext)
+    blur_row_body(src, patch, out, w, ext)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn blur_row_avx2(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
-    blur_row_body(src, out, w, ext)
+unsafe fn blur_row_avx2(
+    src: &[f64],
+    patch: Patched<'_>,
+    out: &mut [f64],
+    w: &[f64],
+    ext: &mut Vec<f64>,
+) {
+    blur_row_body(src, patch, out, w, ext)
 }
 
 #[inline(always)]
-fn blur_row_body(src: &[f64], out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+fn blur_row_body(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
     let (n, radius) = (src.len(), w.len() / 2);
-    // The row padded with its end texels (clamp-to-edge), then zeros to a
-    // whole block: `ext[i + k] = src[clamp(i + k − radius)]`.
+    // The row (patched) padded with its end texels (clamp-to-edge), then
+    // zeros to a whole block: `ext[i + k] = src[clamp(i + k − radius)]`.
     ext.clear();
-    ext.extend(std::iter::repeat_n(src[0], radius));
+    ext.resize(radius, 0.0);
     ext.extend_from_slice(src);
-    ext.extend(std::iter::repeat_n(src[n - 1], radius));
+    if let Some((a, p)) = patch {
+        ext[radius + a..radius + a + p.len()].copy_from_slice(p);
+    }
+    let (first, last) = (ext[radius], ext[radius + n - 1]);
+    ext[..radius].fill(first);
+    ext.extend(std::iter::repeat_n(last, radius));
     ext.resize(n + 2 * radius + LANES, 0.0);
     for (i, out) in out.chunks_mut(LANES).enumerate() {
         let mut acc = [0.0; LANES];
@@ -247,11 +272,29 @@ mod tests {
                 t: (0..res * res).map(|_| next()).collect(),
             };
             let (mine, other) = (map(&mut next), map(&mut next));
-            let own: Vec<bool> = (0..res).map(|_| next() < 0.5).collect();
+            // Rows wholly `other`'s, or with a span of this buffer's (the
+            // ends among them).
+            let own: Vec<Option<(usize, usize)>> = (0..res)
+                .map(|_| {
+                    let u = next();
+                    let a = (next() * res as f64) as usize;
+                    let z = a + ((next() * (res - a) as f64) as usize);
+                    match u {
+                        u if u < 0.3 => None,
+                        u if u < 0.4 => Some((0, res - 1)),
+                        u if u < 0.5 => Some((0, z)),
+                        u if u < 0.6 => Some((a, res - 1)),
+                        _ => Some((a, z)),
+                    }
+                })
+                .collect();
             // The map it names, built row by row, then blurred.
-            let mut want = mine.clone();
-            for (j, _) in own.iter().enumerate().filter(|(_, &o)| !o) {
-                want.t[j * res..(j + 1) * res].copy_from_slice(&other.t[j * res..(j + 1) * res]);
+            let mut want = other.clone();
+            for (j, &own) in own.iter().enumerate() {
+                if let Some((a, z)) = own {
+                    let row = j * res;
+                    want.t[row + a..=row + z].copy_from_slice(&mine.t[row + a..=row + z]);
+                }
             }
             want.blur(sigma);
             let mut got = mine;

@@ -740,10 +740,11 @@ impl<'a> Ctx<'a> {
                     .sum()
             }
             Some((src, _)) if self.shading.scattering > 0.0 => {
-                // The blur rewrites every texel: only the rows the update
-                // changes take T_k first; the blur reads the others from
-                // `src` (the stale bookkeeping is all-texels here anyway).
-                let mut own = vec![false; r];
+                // The blur rewrites every texel: only the texels the
+                // update changes take T_k first; the blur reads the others
+                // from `src` (the stale bookkeeping is all-texels here
+                // anyway).
+                let mut own = vec![None; r];
                 let count = light
                     .t
                     .par_chunks_mut(r)
@@ -751,12 +752,13 @@ impl<'a> Ctx<'a> {
                     .with_max_len(rows_per_task(r))
                     .enumerate()
                     .map(|(j, (row, own))| {
-                        if span(j).is_none() {
+                        let Some((x0, x1)) = span(j) else {
                             return 0;
-                        }
-                        *own = true;
-                        row.copy_from_slice(&src.t[j * r..(j + 1) * r]);
-                        update(j, row)
+                        };
+                        *own = Some((x0, x1));
+                        row[x0..=x1].copy_from_slice(&src.t[j * r + x0..=j * r + x1]);
+                        let base = origin + j as f64 * step_j;
+                        self.light_row(row, x0, x1, base, step_i, exponent)
                     })
                     .sum();
                 self.samples.fetch_add(count, Ordering::Relaxed);
