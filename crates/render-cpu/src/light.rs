@@ -71,13 +71,13 @@ impl LightBuffer {
     /// `x0..=x1` where `own[j]` is `Some((x0, x1))`, which are this
     /// buffer's, into this buffer: what an update left as it was in
     /// `other` needs no copy first.
-    pub fn blur_over(&mut self, sigma: f64, other: &LightBuffer, own: &[Option<(usize, usize)>]) {
+    pub fn blur_over(&mut self, sigma: f64, other: &LightBuffer, own: Owned<'_>) {
         assert!(other.res == self.res && own.len() == self.res);
         assert!(own.iter().flatten().all(|&(a, z)| a <= z && z < self.res));
         self.blur_of(sigma, Some((other, own)))
     }
 
-    fn blur_of(&mut self, sigma: f64, src: Option<(&LightBuffer, &[Option<(usize, usize)>])>) {
+    fn blur_of(&mut self, sigma: f64, src: Option<(&LightBuffer, Owned<'_>)>) {
         let radius = (3.0 * sigma).ceil() as isize;
         let r = self.res;
         if radius <= 0 || sigma <= 0.0 || r == 0 {
@@ -131,6 +131,10 @@ impl LightBuffer {
             .for_each(|(b, band)| blur_columns(tmp, stride, b * tasks, band, &w));
     }
 }
+
+/// Per row, the texels `x0..=x1` of [`LightBuffer::blur_over`]'s buffer
+/// that replace the other buffer's.
+type Owned<'a> = &'a [Option<(usize, usize)>];
 
 /// A row of the map: `row`, with `patch.1` in place of its texels from
 /// `patch.0` on.
