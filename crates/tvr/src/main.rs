@@ -558,6 +558,12 @@ fn cmd_bench(
         if let Some((cache, mem)) = ceil {
             j["ceiling_in_cache_samples_per_second"] = serde_json::json!(cache);
             j["ceiling_in_memory_samples_per_second"] = serde_json::json!(mem);
+            // The issue's figure is per core: the ceiling runs one thread a core
+            // unless `--threads` says otherwise, as the frames do.
+            j["ceiling_in_cache_samples_per_second_per_thread"] =
+                serde_json::json!(cache / threads as f64);
+            j["ceiling_in_memory_samples_per_second_per_thread"] =
+                serde_json::json!(mem / threads as f64);
             j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / cache);
             j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / mem);
             j["ceiling_fps"] = serde_json::json!(cache.max(mem) / per_frame);
@@ -591,10 +597,12 @@ fn cmd_bench(
         println!("  peak memory per rank (KiB): {peak_kib:?}");
         if let Some((cache, mem)) = ceil {
             println!(
-                "  ceiling (trilinear, 16-bit voxels, {threads} threads): {:.1} M/s in cache, {:.1} M/s from memory; \
-                 renderer at {:.0} % / {:.0} % of it",
+                "  ceiling (trilinear, 16-bit voxels, {threads} threads): {:.1} M/s in cache ({:.1} a thread), \
+                 {:.1} M/s from memory ({:.1} a thread); renderer at {:.0} % / {:.0} % of it",
                 cache / 1e6,
+                cache / 1e6 / threads as f64,
                 mem / 1e6,
+                mem / 1e6 / threads as f64,
                 100.0 * sps / cache,
                 100.0 * sps / mem
             );

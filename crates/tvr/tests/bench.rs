@@ -88,6 +88,18 @@ fn bench_quotes_the_renderer_against_the_ceiling() {
         close(num("fraction_of_ceiling_in_memory"), sps / mem),
         "{json}"
     );
+    // Per thread: the ceiling over the bench's threads.
+    let threads = num("threads");
+    assert!(
+        close(
+            num("ceiling_in_cache_samples_per_second_per_thread") * threads,
+            cache
+        ) && close(
+            num("ceiling_in_memory_samples_per_second_per_thread") * threads,
+            mem
+        ),
+        "{json}"
+    );
     let bound = num("ceiling_fps");
     assert!(close(bound, cache.max(mem) / per_frame), "{json}");
     // A frame does more than take its samples, so it is slower than that.
