@@ -704,9 +704,10 @@ impl<'a> Ctx<'a> {
     /// covers, then the scattering blur: in place, or (with `from`) from
     /// `T_k` in `from` into `light`, which holds `T_{k−1}` and so first
     /// takes `T_k` over the texels the previous update wrote (`touched`);
-    /// with scattering, whose blur rewrites every texel, only the rows the
-    /// update changes take `T_k`, and the blur reads the others from
-    /// `from`. The second form reads `T_k` while the eye pass draws with it.
+    /// with scattering, whose blur rewrites every texel, only the texels
+    /// the update changes (its span in each row) take `T_k`, and the blur
+    /// reads the others from `from`. The second form reads `T_k` while the
+    /// eye pass draws with it.
     fn light_slice(
         &self,
         light: &mut LightBuffer,
@@ -720,13 +721,13 @@ impl<'a> Ctx<'a> {
         let (b, exponent) = (g.bounds, self.plan.light_exponent());
         let span = |j: usize| self.light_span(&g, j);
         let (origin, step_i, step_j) = (g.origin, g.step_i, g.step_j);
-        let update = |j: usize, row: &mut [f64]| match span(j) {
-            None => 0,
-            Some((x0, x1)) => {
-                let base = origin + j as f64 * step_j;
-                self.light_row(row, x0, x1, base, step_i, exponent)
-            }
+        // Row `j`'s update over its span `x0..=x1`, and over whatever span
+        // it has.
+        let update_span = |j: usize, row: &mut [f64], (x0, x1): (usize, usize)| {
+            let base = origin + j as f64 * step_j;
+            self.light_row(row, x0, x1, base, step_i, exponent)
         };
+        let update = |j: usize, row: &mut [f64]| span(j).map_or(0, |s| update_span(j, row, s));
         let count: u64 = match from {
             None => {
                 let Some(b) = b else {
@@ -757,8 +758,7 @@ impl<'a> Ctx<'a> {
                         };
                         *own = Some((x0, x1));
                         row[x0..=x1].copy_from_slice(&src.t[j * r + x0..=j * r + x1]);
-                        let base = origin + j as f64 * step_j;
-                        self.light_row(row, x0, x1, base, step_i, exponent)
+                        update_span(j, row, (x0, x1))
                     })
                     .sum();
                 self.samples.fetch_add(count, Ordering::Relaxed);

@@ -448,6 +448,16 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// This machine's trilinear-sampling ceiling, as `tvr bench --ceiling`
+/// quotes it: samples a second in cache and from memory, the same per
+/// thread, and the frame rate a frame's samples at the faster rate allow.
+struct Ceiling {
+    cache: f64,
+    mem: f64,
+    per_thread: (f64, f64),
+    fps: f64,
+}
+
 fn cmd_bench(
     path: &Path,
     frames: usize,
@@ -523,7 +533,16 @@ fn cmd_bench(
                 .collect();
             median(&mut v)
         };
-        (rate(64, 4_000_000), rate(400, 4_000_000))
+        let (cache, mem) = (rate(64, 4_000_000), rate(400, 4_000_000));
+        Ceiling {
+            cache,
+            mem,
+            // The issue's figure is per core: the ceiling runs one thread a
+            // core unless `--threads` says otherwise, as the frames do.
+            per_thread: (cache / threads as f64, mem / threads as f64),
+            // The bound this sets: no frame of these samples is faster.
+            fps: cache.max(mem) / per_frame,
+        }
     });
     // Which row loops ran, and on what: figures compare only within one CPU.
     let kernels = format!("{:?}", tvr_render_cpu::Simd::Avx512.available()).to_lowercase();
@@ -555,18 +574,15 @@ fn cmd_bench(
             "kernels": kernels,
             "cpu": cpu,
         });
-        if let Some((cache, mem)) = ceil {
-            j["ceiling_in_cache_samples_per_second"] = serde_json::json!(cache);
-            j["ceiling_in_memory_samples_per_second"] = serde_json::json!(mem);
-            // The issue's figure is per core: the ceiling runs one thread a core
-            // unless `--threads` says otherwise, as the frames do.
-            j["ceiling_in_cache_samples_per_second_per_thread"] =
-                serde_json::json!(cache / threads as f64);
+        if let Some(c) = &ceil {
+            j["ceiling_in_cache_samples_per_second"] = serde_json::json!(c.cache);
+            j["ceiling_in_memory_samples_per_second"] = serde_json::json!(c.mem);
+            j["ceiling_in_cache_samples_per_second_per_thread"] = serde_json::json!(c.per_thread.0);
             j["ceiling_in_memory_samples_per_second_per_thread"] =
-                serde_json::json!(mem / threads as f64);
-            j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / cache);
-            j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / mem);
-            j["ceiling_fps"] = serde_json::json!(cache.max(mem) / per_frame);
+                serde_json::json!(c.per_thread.1);
+            j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / c.cache);
+            j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / c.mem);
+            j["ceiling_fps"] = serde_json::json!(c.fps);
         }
         println!(
             "{}",
@@ -595,23 +611,21 @@ fn cmd_bench(
         println!("  passes (median ms, slowest rank): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
         println!("  bytes sent per frame (most by one rank): {bytes_med:.0}");
         println!("  peak memory per rank (KiB): {peak_kib:?}");
-        if let Some((cache, mem)) = ceil {
+        if let Some(c) = &ceil {
             println!(
                 "  ceiling (trilinear, 16-bit voxels, {threads} threads): {:.1} M/s in cache ({:.1} a thread), \
                  {:.1} M/s from memory ({:.1} a thread); renderer at {:.0} % / {:.0} % of it",
-                cache / 1e6,
-                cache / 1e6 / threads as f64,
-                mem / 1e6,
-                mem / 1e6 / threads as f64,
-                100.0 * sps / cache,
-                100.0 * sps / mem
+                c.cache / 1e6,
+                c.per_thread.0 / 1e6,
+                c.mem / 1e6,
+                c.per_thread.1 / 1e6,
+                100.0 * sps / c.cache,
+                100.0 * sps / c.mem
             );
-            // The bound this sets: no frame of these samples is faster.
-            let best = cache.max(mem);
             println!(
                 "  at the ceiling's rate a frame's samples alone take {:.1} ms ({:.2} fps)",
-                1e3 * per_frame / best,
-                best / per_frame
+                1e3 / c.fps,
+                c.fps
             );
         }
     }
