@@ -1449,7 +1449,7 @@ fn rows_per_task(rows: usize) -> usize {
 /// for `A ∈ [0, 1)` and `e ≤ 25`, far inside the 1e-5 budget against the
 /// reference, at a fraction of libm's `pow`).
 #[inline(always)]
-fn transmit(a: f64, e: f64) -> f64 {
+pub(crate) fn transmit(a: f64, e: f64) -> f64 {
     let x = 1.0 - a;
     if x <= 0.0 {
         return 0.0;
@@ -1478,12 +1478,14 @@ fn log2(x: f64) -> f64 {
 }
 
 /// `2·atanh(z)/z = Σ 2z^{2i}/(2i + 1)`, highest power first, to `z¹⁰`
-/// (what `log2` and the vector kernels evaluate by Horner's rule).
+/// (what `log2` and the AVX-512 kernels evaluate by Horner's rule, the AVX2
+/// ones by Estrin's scheme).
 pub(crate) const LOG_SERIES: [f64; 6] =
     [2.0 / 11.0, 2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0, 2.0];
 
 /// `e^t = Σ tⁱ/i!`, highest power first, to `t⁹` (what `exp2` and the
-/// vector kernels evaluate by Horner's rule).
+/// AVX-512 kernels evaluate by Horner's rule, the AVX2 ones by Estrin's
+/// scheme).
 pub(crate) const EXP_SERIES: [f64; 10] = [
     1.0 / 362_880.0,
     1.0 / 40_320.0,

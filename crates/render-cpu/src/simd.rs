@@ -182,7 +182,7 @@ unsafe fn splat(x: f64) -> __m256d {
 }
 
 /// `(1 − A)^e` for four opacities, as `2^(e·log2(1 − A))` with the scalar
-/// code's polynomials (0 where `1 − A ≤ 0`).
+/// code's polynomials, evaluated by Estrin's scheme (0 where `1 − A ≤ 0`).
 #[inline(always)]
 pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let x = _mm256_sub_pd(splat(1.0), a);
@@ -205,10 +205,16 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let k = _mm256_add_pd(k, _mm256_and_pd(big, splat(1.0)));
     let z = _mm256_div_pd(_mm256_sub_pd(m, splat(1.0)), _mm256_add_pd(m, splat(1.0)));
     let z2 = _mm256_mul_pd(z, z);
-    let mut s = splat(LOG_SERIES[0]);
-    for &c in &LOG_SERIES[1..] {
-        s = _mm256_fmadd_pd(s, z2, splat(c));
-    }
+    // The series in z² by Estrin's scheme, b₀ + b₁z² + z⁴(b₂ + b₃z²) +
+    // z⁸(b₄ + b₅z²): three dependent steps after z⁸ instead of Horner's
+    // five (the second stages wait on this chain; see `exp_series`).
+    let b = |i: usize| splat(LOG_SERIES[LOG_SERIES.len() - 1 - i]);
+    let z4 = _mm256_mul_pd(z2, z2);
+    let z8 = _mm256_mul_pd(z4, z4);
+    let low = _mm256_fmadd_pd(b(1), z2, b(0));
+    let mid = _mm256_fmadd_pd(b(3), z2, b(2));
+    let high = _mm256_fmadd_pd(b(5), z2, b(4));
+    let s = _mm256_fmadd_pd(high, z8, _mm256_fmadd_pd(mid, z4, low));
     let log2 = _mm256_fmadd_pd(_mm256_mul_pd(z, s), splat(std::f64::consts::LOG2_E), k);
     // exp2 of y = e·log2(x) ≤ 0.
     let y = _mm256_mul_pd(e, log2);
@@ -218,10 +224,7 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let shifted = _mm256_add_pd(y, splat(MAGIC));
     let n = _mm256_sub_pd(shifted, splat(MAGIC));
     let t = _mm256_mul_pd(_mm256_sub_pd(y, n), splat(std::f64::consts::LN_2));
-    let mut p = splat(EXP_SERIES[0]);
-    for &c in &EXP_SERIES[1..] {
-        p = _mm256_fmadd_pd(p, t, splat(c));
-    }
+    let p = exp_series(t);
     let ni = _mm256_sub_epi64(
         _mm256_castpd_si256(shifted),
         _mm256_castpd_si256(splat(MAGIC)),
@@ -233,6 +236,24 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let r = _mm256_mul_pd(p, scale);
     let r = _mm256_andnot_pd(underflow, r);
     _mm256_and_pd(r, positive)
+}
+
+/// `Σ tⁱ/i!` to `t⁹` ([`EXP_SERIES`]) by Estrin's scheme: pairs
+/// `aᵢ + aᵢ₊₁t`, joined by `t²`, then `t⁴` and `t⁸`, so the chain of
+/// dependent operations is four steps after `t⁸` instead of Horner's nine.
+/// The eye's and the light's second stages are bound by that chain, not by
+/// their operation count: on Zen 3 this took 3–4 % off a CT-head frame
+/// (docs/performance.md). Equal to Horner's rule up to rounding.
+#[inline(always)]
+unsafe fn exp_series(t: __m256d) -> __m256d {
+    let a = |i: usize| splat(EXP_SERIES[EXP_SERIES.len() - 1 - i]);
+    let t2 = _mm256_mul_pd(t, t);
+    let t4 = _mm256_mul_pd(t2, t2);
+    let t8 = _mm256_mul_pd(t4, t4);
+    let pair = |i: usize| _mm256_fmadd_pd(a(i + 1), t, a(i));
+    let low = _mm256_fmadd_pd(pair(2), t2, pair(0));
+    let mid = _mm256_fmadd_pd(pair(6), t2, pair(4));
+    _mm256_fmadd_pd(pair(8), t8, _mm256_fmadd_pd(mid, t4, low))
 }
 
 /// Lanes of a 4 × f64 mask as an `i32` mask of 4 lanes.
@@ -542,6 +563,50 @@ pub(crate) unsafe fn eye_row(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`transmit4`] on four lanes, for the tests.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn transmit_lanes(a: [f64; 4], e: [f64; 4]) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        let t = transmit4(_mm256_loadu_pd(a.as_ptr()), _mm256_loadu_pd(e.as_ptr()));
+        _mm256_storeu_pd(out.as_mut_ptr(), t);
+        out
+    }
+
+    /// The vector `(1 − A)^e` is the scalar one up to rounding (1e-12: its
+    /// polynomials by Estrin's scheme, the scalar's by Horner's rule), and
+    /// within the scalar's 1e-9 of `powf`, from clear to opaque, with
+    /// exponents from far below to far above one.
+    #[test]
+    fn transmit4_equals_the_scalar_transmittance() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            eprintln!("skipped: this CPU has no AVX2 and FMA");
+            return;
+        }
+        let mut next = crate::uniforms();
+        let (mut worst_scalar, mut worst_pow) = (0.0f64, 0.0f64);
+        for i in 0..4000 {
+            // Opacities evenly over [0, 1], then ever closer to 1.
+            let a: [f64; 4] = std::array::from_fn(|l| match i % 2 {
+                0 => ((4 * i + l) as f64 / 16000.0).min(1.0),
+                _ => 1.0 - next().powi(8),
+            });
+            let e: [f64; 4] = std::array::from_fn(|_| 0.01 + 25.0 * next() * next());
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            let got = unsafe { transmit_lanes(a, e) };
+            for l in 0..4 {
+                let scalar = crate::passes::transmit(a[l], e[l]);
+                let pow = (1.0 - a[l]).powf(e[l]);
+                worst_scalar = worst_scalar.max((got[l] - scalar).abs() / scalar.max(1e-300));
+                worst_pow = worst_pow.max((got[l] - pow).abs() / pow.max(1e-300));
+            }
+        }
+        assert!(worst_scalar < 1e-12, "against the scalar: {worst_scalar:e}");
+        assert!(worst_pow < 1e-9, "against powf: {worst_pow:e}");
+        // SAFETY: as above.
+        let ends = unsafe { transmit_lanes([0.0, 1.0, 1.5, 0.5], [2.0, 2.0, 2.0, 1.0]) };
+        assert_eq!(ends, [1.0, 0.0, 0.0, 0.5]);
+    }
 
     #[test]
     fn lane_masks_hold_exactly_the_lanes_in_range() {
