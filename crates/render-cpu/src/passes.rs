@@ -1447,9 +1447,18 @@ fn rows_per_task(rows: usize) -> usize {
 /// `(1 − A)^e`, the transmittance of one opacity-corrected sample, as
 /// `2^(e·log2(1 − A))` with short polynomials (relative error below 1e-9
 /// for `A ∈ [0, 1)` and `e ≤ 25`, far inside the 1e-5 budget against the
-/// reference, at a fraction of libm's `pow`).
+/// reference, at a fraction of libm's `pow`). Small opacities (`A ≤ 1/64`,
+/// `e ≤ 2`: soft tissue, say) take a shorter way, `e^y` with
+/// `y = e·ln(1 − A)`, both by their Taylor series ([`LN_SMALL`],
+/// [`EXP_SMALL`]; relative error below 1e-14).
 #[inline(always)]
 pub(crate) fn transmit(a: f64, e: f64) -> f64 {
+    if a <= SMALL_A && e <= SMALL_E {
+        // y = e·ln(1 − A) = −e·A·Σ Aᵏ/(k + 1)
+        let s = LN_SMALL[1..].iter().fold(LN_SMALL[0], |s, &c| s * a + c);
+        let y = -(e * (a * s));
+        return EXP_SMALL[1..].iter().fold(EXP_SMALL[0], |p, &c| p * y + c);
+    }
     let x = 1.0 - a;
     if x <= 0.0 {
         return 0.0;
@@ -1476,6 +1485,35 @@ fn log2(x: f64) -> f64 {
         .fold(LOG_SERIES[0], |s, &c| s * z2 + c);
     k as f64 + z * s * std::f64::consts::LOG2_E
 }
+
+/// The largest opacity, and exponent, that [`transmit`]'s short series
+/// takes: there `|y| ≤ 2·ln(64/63) < 1/31`, so the series below, cut at
+/// the seventh term, are off by less than `(1/64)⁷/8` and `(1/31)⁷/7!`.
+pub(crate) const SMALL_A: f64 = 1.0 / 64.0;
+/// See [`SMALL_A`].
+pub(crate) const SMALL_E: f64 = 2.0;
+
+/// `−ln(1 − A)/A = Σ Aᵏ/(k + 1)`, highest power first, to `A⁶`.
+pub(crate) const LN_SMALL: [f64; 7] = [
+    1.0 / 7.0,
+    1.0 / 6.0,
+    1.0 / 5.0,
+    1.0 / 4.0,
+    1.0 / 3.0,
+    1.0 / 2.0,
+    1.0,
+];
+
+/// `e^y = Σ yⁱ/i!`, highest power first, to `y⁶`.
+pub(crate) const EXP_SMALL: [f64; 7] = [
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
 
 /// `2·atanh(z)/z = Σ 2z^{2i}/(2i + 1)`, highest power first, to `z¹⁰`
 /// (what `log2` and the AVX-512 kernels evaluate by Horner's rule, the AVX2
@@ -1535,6 +1573,19 @@ mod tests {
         }
         assert!(worst < 1e-9, "worst relative error {worst:e}");
         assert_eq!(transmit(1.0, 2.0), 0.0);
+        // The short series, up to its bounds and just past them.
+        let mut small = 0.0f64;
+        for i in 0..=400 {
+            for e in [0.01, 0.5, 1.0, 1.37, SMALL_E, SMALL_E * 1.001] {
+                let a = SMALL_A * (i as f64 / 400.0) * 1.001;
+                let want = (1.0 - a).powf(e);
+                small = small.max((transmit(a, e) - want).abs() / want);
+            }
+        }
+        assert!(
+            small < 1e-14,
+            "worst relative error, small opacities {small:e}"
+        );
     }
 
     /// The spans leave out no sample the passes would take: every pixel's

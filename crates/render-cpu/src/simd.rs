@@ -14,7 +14,9 @@ use std::arch::x86_64::*;
 use tvr_scene::DVec3;
 
 use crate::field::BRICK;
-use crate::passes::{Pixels, RayRow, EXP_SERIES, LOG_SERIES};
+use crate::passes::{
+    Pixels, RayRow, EXP_SERIES, EXP_SMALL, LN_SMALL, LOG_SERIES, SMALL_A, SMALL_E,
+};
 
 /// What the kernel reads, laid out for gathers.
 pub(crate) struct LightKernel<'a> {
@@ -181,10 +183,30 @@ unsafe fn splat(x: f64) -> __m256d {
     _mm256_set1_pd(x)
 }
 
-/// `(1 − A)^e` for four opacities, as `2^(e·log2(1 − A))` with the scalar
-/// code's polynomials, evaluated by Estrin's scheme (0 where `1 − A ≤ 0`).
+/// `(1 − A)^e` for four opacities, as the scalar `transmit`: by its short
+/// series where all four are small, else as `2^(e·log2(1 − A))` with its
+/// polynomials, evaluated by Estrin's scheme (0 where `1 − A ≤ 0`).
 #[inline(always)]
 pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
+    // Four small opacities (soft tissue): the short series of the scalar
+    // `transmit`, a third of the operations and no division.
+    let small = _mm256_and_pd(
+        _mm256_cmp_pd(a, splat(SMALL_A), _CMP_LE_OQ),
+        _mm256_cmp_pd(e, splat(SMALL_E), _CMP_LE_OQ),
+    );
+    if _mm256_movemask_pd(small) == 0xf {
+        let mut s = splat(LN_SMALL[0]);
+        for &c in &LN_SMALL[1..] {
+            s = _mm256_fmadd_pd(s, a, splat(c));
+        }
+        // y = e·ln(1 − A) = −e·A·s
+        let y = _mm256_sub_pd(_mm256_setzero_pd(), _mm256_mul_pd(e, _mm256_mul_pd(a, s)));
+        let mut p = splat(EXP_SMALL[0]);
+        for &c in &EXP_SMALL[1..] {
+            p = _mm256_fmadd_pd(p, y, splat(c));
+        }
+        return p;
+    }
     let x = _mm256_sub_pd(splat(1.0), a);
     let positive = _mm256_cmp_pd(x, splat(0.0), _CMP_GT_OQ);
     let x = _mm256_blendv_pd(splat(1.0), x, positive);
@@ -584,25 +606,37 @@ mod tests {
             return;
         }
         let mut next = crate::uniforms();
-        let (mut worst_scalar, mut worst_pow) = (0.0f64, 0.0f64);
+        let (mut worst_scalar, mut worst_pow, mut worst_small) = (0.0f64, 0.0f64, 0.0f64);
         for i in 0..4000 {
             // Opacities evenly over [0, 1], then ever closer to 1.
-            let a: [f64; 4] = std::array::from_fn(|l| match i % 2 {
+            // Opacities evenly over [0, 1], ever closer to 1, or all four
+            // small (the short series), up to its bounds.
+            let a: [f64; 4] = std::array::from_fn(|l| match i % 3 {
                 0 => ((4 * i + l) as f64 / 16000.0).min(1.0),
-                _ => 1.0 - next().powi(8),
+                1 => 1.0 - next().powi(8),
+                _ => crate::passes::SMALL_A * [next(), 1.0][(i / 3 + l) % 7 / 6],
             });
-            let e: [f64; 4] = std::array::from_fn(|_| 0.01 + 25.0 * next() * next());
+            let e: [f64; 4] = std::array::from_fn(|l| match i % 3 {
+                2 => crate::passes::SMALL_E * [next(), 1.0][(i / 3 + l) % 5 / 4],
+                _ => 0.01 + 25.0 * next() * next(),
+            });
             // SAFETY: the CPU has AVX2 and FMA (checked above).
             let got = unsafe { transmit_lanes(a, e) };
             for l in 0..4 {
                 let scalar = crate::passes::transmit(a[l], e[l]);
                 let pow = (1.0 - a[l]).powf(e[l]);
                 worst_scalar = worst_scalar.max((got[l] - scalar).abs() / scalar.max(1e-300));
-                worst_pow = worst_pow.max((got[l] - pow).abs() / pow.max(1e-300));
+                let off = (got[l] - pow).abs() / pow.max(1e-300);
+                if i % 3 == 2 {
+                    worst_small = worst_small.max(off);
+                } else {
+                    worst_pow = worst_pow.max(off);
+                }
             }
         }
         assert!(worst_scalar < 1e-12, "against the scalar: {worst_scalar:e}");
         assert!(worst_pow < 1e-9, "against powf: {worst_pow:e}");
+        assert!(worst_small < 1e-13, "small, against powf: {worst_small:e}");
         // SAFETY: as above.
         let ends = unsafe { transmit_lanes([0.0, 1.0, 1.5, 0.5], [2.0, 2.0, 2.0, 1.0]) };
         assert_eq!(ends, [1.0, 0.0, 0.0, 0.5]);
