@@ -185,7 +185,9 @@ unsafe fn splat(x: f64) -> __m256d {
 
 /// `(1 − A)^e` for four opacities, as the scalar `transmit`: by its short
 /// series where all four are small, else as `2^(e·log2(1 − A))` with its
-/// polynomials, evaluated by Estrin's scheme (0 where `1 − A ≤ 0`).
+/// polynomials, evaluated by Estrin's scheme (0 where `1 − A ≤ 0`). The
+/// scalar code chooses sample by sample, so in a group of small and large
+/// opacities the small ones differ from it by rounding (below 1e-13).
 #[inline(always)]
 pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     // Four small opacities (soft tissue): the short series of the scalar
@@ -229,7 +231,7 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
     let z2 = _mm256_mul_pd(z, z);
     // The series in z² by Estrin's scheme, b₀ + b₁z² + z⁴(b₂ + b₃z²) +
     // z⁸(b₄ + b₅z²): three dependent steps after z⁸ instead of Horner's
-    // five (the second stages wait on this chain; see `exp_series`).
+    // five (see `exp_series`).
     let b = |i: usize| splat(LOG_SERIES[LOG_SERIES.len() - 1 - i]);
     let z4 = _mm256_mul_pd(z2, z2);
     let z8 = _mm256_mul_pd(z4, z4);
@@ -263,8 +265,8 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
 /// `Σ tⁱ/i!` to `t⁹` ([`EXP_SERIES`]) by Estrin's scheme: pairs
 /// `aᵢ + aᵢ₊₁t`, joined by `t²`, then `t⁴` and `t⁸`, so the chain of
 /// dependent operations is four steps after `t⁸` instead of Horner's nine.
-/// The eye's and the light's second stages are bound by that chain, not by
-/// their operation count: on Zen 3 this took 3–4 % off a CT-head frame
+/// On Zen 3 that took 3–5 % off a CT-head frame (the second stages wait on
+/// `(1 − A)^e`), though shortening the rest of its chain gained nothing
 /// (docs/performance.md). Equal to Horner's rule up to rounding.
 #[inline(always)]
 unsafe fn exp_series(t: __m256d) -> __m256d {
@@ -608,7 +610,6 @@ mod tests {
         let mut next = crate::uniforms();
         let (mut worst_scalar, mut worst_pow, mut worst_small) = (0.0f64, 0.0f64, 0.0f64);
         for i in 0..4000 {
-            // Opacities evenly over [0, 1], then ever closer to 1.
             // Opacities evenly over [0, 1], ever closer to 1, or all four
             // small (the short series), up to its bounds.
             let a: [f64; 4] = std::array::from_fn(|l| match i % 3 {
