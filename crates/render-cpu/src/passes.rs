@@ -1504,16 +1504,16 @@ pub(crate) const LN_SMALL: [f64; 7] = [
     1.0,
 ];
 
-/// `e^y = Σ yⁱ/i!`, highest power first, to `y⁶`.
-pub(crate) const EXP_SMALL: [f64; 7] = [
-    1.0 / 720.0,
-    1.0 / 120.0,
-    1.0 / 24.0,
-    1.0 / 6.0,
-    0.5,
-    1.0,
-    1.0,
-];
+/// `e^y = Σ yⁱ/i!`, highest power first, to `y⁶`: [`EXP_SERIES`]'s last
+/// seven terms.
+pub(crate) const EXP_SMALL: [f64; 7] = {
+    let (mut c, mut i) = ([0.0; 7], 0);
+    while i < 7 {
+        c[i] = EXP_SERIES[EXP_SERIES.len() - 7 + i];
+        i += 1;
+    }
+    c
+};
 
 /// `2·atanh(z)/z = Σ 2z^{2i}/(2i + 1)`, highest power first, to `z¹⁰`
 /// (what `log2` and the AVX-512 kernels evaluate by Horner's rule, the AVX2
