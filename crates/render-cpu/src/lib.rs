@@ -122,3 +122,14 @@ pub(crate) fn uniforms() -> impl FnMut() -> f64 {
         (state >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// Whether this CPU runs the AVX2 + FMA kernels; says so on stderr when
+/// not, for the unit tests that then skip.
+#[cfg(all(test, target_arch = "x86_64"))]
+pub(crate) fn avx2_or_skip() -> bool {
+    let has = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+    if !has {
+        eprintln!("skipped: this CPU has no AVX2 and FMA");
+    }
+    has
+}

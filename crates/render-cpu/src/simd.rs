@@ -603,8 +603,7 @@ mod tests {
     /// exponents from far below to far above one.
     #[test]
     fn transmit4_equals_the_scalar_transmittance() {
-        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
-            eprintln!("skipped: this CPU has no AVX2 and FMA");
+        if !crate::avx2_or_skip() {
             return;
         }
         let mut next = crate::uniforms();

@@ -980,8 +980,7 @@ mod tests {
 
     #[test]
     fn the_pair_sampler_equals_two_four_lane_samples_bit_for_bit() {
-        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
-            eprintln!("skipped: this CPU has no AVX2 and FMA");
+        if !crate::avx2_or_skip() {
             return;
         }
         let mut next = crate::uniforms();
@@ -1072,8 +1071,7 @@ mod tests {
 
     #[test]
     fn curves_in_registers_and_by_gathers_match_the_classifier() {
-        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
-            eprintln!("skipped: this CPU has no AVX2 and FMA");
+        if !crate::avx2_or_skip() {
             return;
         }
         let mut next = crate::uniforms();
