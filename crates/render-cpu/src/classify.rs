@@ -209,10 +209,19 @@ impl Classifier {
     /// between control points, so it is attained at an end or a point.
     pub fn max_alpha(&self, lo: f64, hi: f64) -> f64 {
         let mut m = self.alpha(lo).max(self.alpha(hi));
-        for (j, &x) in self.xs.iter().enumerate() {
-            if x > lo && x < hi {
-                m = m.max(self.base[j][3]);
+        // The points inside lie after lo's segment start: found by the
+        // segment table, not a walk over every point (a brick's test, each
+        // frame's set-up).
+        let first = if lo < self.xs[0] {
+            0
+        } else {
+            self.segment(lo).0 + 1
+        };
+        for (&x, b) in self.xs[first..].iter().zip(&self.base[first..]) {
+            if x >= hi {
+                break;
             }
+            m = m.max(b[3]);
         }
         m
     }
@@ -345,6 +354,25 @@ mod tests {
         assert_eq!(c.max_alpha(0.0, 0.2), 0.0);
         assert!(c.max_alpha(0.0, 0.2 + 1e-9) > 0.0);
         assert_eq!(c.max_alpha(0.24, 0.26), 1.0);
+        // And it is the largest of the opacities at the ends and at every
+        // control point strictly inside, for ranges that start and end on,
+        // beside and between the points (outside [0, 1] too).
+        let xs: Vec<f64> = tf
+            .curves
+            .iter()
+            .flat_map(|c| c.points().iter().map(|p| p.0))
+            .collect();
+        let mut ends: Vec<f64> = (-2..=42).map(|i| i as f64 / 40.0).collect();
+        for &x in &xs {
+            ends.extend([x, x - 1e-12, x + 1e-12]);
+        }
+        for &lo in &ends {
+            for &hi in ends.iter().filter(|&&hi| hi >= lo) {
+                let inside = xs.iter().filter(|&&x| x > lo && x < hi);
+                let want = inside.fold(c.alpha(lo).max(c.alpha(hi)), |m, &x| m.max(c.alpha(x)));
+                assert_eq!(c.max_alpha(lo, hi), want, "[{lo}, {hi}]");
+            }
+        }
         // The lines of the AVX-512 tables give the same values.
         let f = c.fine();
         assert!(f.exact);
