@@ -163,22 +163,24 @@ fn bounds_by(
 /// Pixel coordinates (centre of pixel `x` at `x`) of world points; `None`
 /// if a point is not in front of the eye (then the whole screen is used).
 fn project(plan: &Plan, pts: &[DVec3]) -> Option<Vec<(f64, f64)>> {
+    pts.iter().map(|&p| project_point(plan, p)).collect()
+}
+
+/// [`project`] of one point.
+#[inline]
+fn project_point(plan: &Plan, p: DVec3) -> Option<(f64, f64)> {
     let cam = &plan.camera;
     let b = &plan.basis;
     let t = cam.tan_half_fov();
     let (w, h) = (cam.width as f64, cam.height as f64);
-    pts.iter()
-        .map(|&p| {
-            let d = p - plan.eye;
-            let z = d.dot(b.f);
-            if z <= 1e-9 {
-                return None;
-            }
-            let a = d.dot(b.r) / z / (t * w / h);
-            let bb = d.dot(b.u) / z / t;
-            Some(((a + 1.0) * 0.5 * w - 0.5, (1.0 - bb) * 0.5 * h - 0.5))
-        })
-        .collect()
+    let d = p - plan.eye;
+    let z = d.dot(b.f);
+    if z <= 1e-9 {
+        return None;
+    }
+    let a = d.dot(b.r) / z / (t * w / h);
+    let bb = d.dot(b.u) / z / t;
+    Some(((a + 1.0) * 0.5 * w - 0.5, (1.0 - bb) * 0.5 * h - 0.5))
 }
 
 /// The screen rectangle the region covers (the framelet's rectangle).
@@ -251,7 +253,24 @@ struct SimdTables {
 }
 
 impl<'a> Ctx<'a> {
+    /// The context, its light spans included.
     fn new(
+        plan: &'a Plan,
+        field: Field<'a>,
+        tf: &tvr_transfer::TransferFunction,
+        region: &'a Region,
+        shading: Shading,
+        opts: Options,
+    ) -> Ctx<'a> {
+        let mut ctx = Ctx::without_light_spans(plan, field, tf, region, shading, opts);
+        ctx.light_spans = ctx.light_row_spans();
+        ctx
+    }
+
+    /// The context without its light spans, for a caller that computes them
+    /// ([`Self::light_row_spans`]) beside other work: they took a serial
+    /// 1.3–2 ms of each frame.
+    fn without_light_spans(
         plan: &'a Plan,
         field: Field<'a>,
         tf: &tvr_transfer::TransferFunction,
@@ -284,13 +303,6 @@ impl<'a> Ctx<'a> {
             Some(e) => occupied_boxes(&field, e, plan.size),
             None => Vec::new(),
         };
-        let light_spans = empty.as_ref().map(|_| {
-            let r = plan.light.res;
-            row_spans(plan, r, r, &boxes, |corners| {
-                let b = tight_bounds_of(corners.iter().map(|&p| plan.light.coords(p)), r, r);
-                b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
-            })
-        });
         let level = opts.simd.available();
         let simd = (level > Simd::Scalar).then(|| {
             let (xs, alpha0, slope, start) = cls.alpha_tables();
@@ -325,7 +337,7 @@ impl<'a> Ctx<'a> {
             eye_stop,
             light_stop,
             boxes,
-            light_spans,
+            light_spans: None,
             scale: n / plan.size,
             offset: 0.5 * n - DVec3::splat(0.5),
             vlo: std::array::from_fn(|a| region.lo[a] * n[a] - 0.5),
@@ -683,6 +695,17 @@ impl<'a> Ctx<'a> {
         Some(self.field.sample_voxel(x))
     }
 
+    /// Per light-texel row and slice, the texels to visit (with empty-space
+    /// skipping).
+    fn light_row_spans(&self) -> Option<RowSpans> {
+        self.empty.as_ref()?;
+        let (plan, r) = (self.plan, self.plan.light.res);
+        Some(row_spans(plan, r, r, &self.boxes, |corners| {
+            let b = tight_bounds_of(corners.iter().map(|&p| plan.light.coords(p)), r, r);
+            b.map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1))
+        }))
+    }
+
     /// Per pixel row and slice, the pixels to visit.
     fn eye_spans(&self) -> Option<RowSpans> {
         self.empty.as_ref()?;
@@ -692,9 +715,10 @@ impl<'a> Ctx<'a> {
             w,
             h,
             &self.boxes,
-            |corners| match project(self.plan, corners) {
-                None => (0, w - 1, 0, h - 1),
-                Some(px) => tight_bounds_of(px.into_iter(), w, h)
+            // Per box, without a vector of its corners (thousands a frame).
+            |corners| match corners.map(|p| project_point(self.plan, p)) {
+                px if px.contains(&None) => (0, w - 1, 0, h - 1),
+                px => tight_bounds_of(px.into_iter().flatten(), w, h)
                     .map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1)),
             },
         ))
@@ -1178,7 +1202,7 @@ fn render_pass_on_worker(
             Vec::new(),
         );
     }
-    let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
+    let mut ctx = Ctx::without_light_spans(plan, field, tf, region, shading, opts);
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
         ctx.eye_stop = 2.0;
@@ -1200,21 +1224,20 @@ fn render_pass_on_worker(
     // The eye buffer (row y holds its red, green, blue and alpha planes,
     // `rect.w` each, one after another) and the light buffers' ring (see
     // below) are cleared and copied beside the per-pixel exponents and the
-    // spans: alone they were a serial 3–5 ms of a frame.
+    // eye and light spans: alone they were a serial 3–5 ms of a frame.
     let ctx_ref = &ctx;
-    let ((mut acc, mut ring), (exps, spans)) = rayon::join(
+    let ((mut acc, mut ring), (exps, (spans, light_spans))) = rayon::join(
         || (vec![0.0f64; 4 * rect.area()], vec![light; n]),
         || {
-            let exps: Vec<f64> = (0..rect.area())
-                .into_par_iter()
-                .map(|n| {
-                    let (x, r) = (rect.x + n % rect.w.max(1), &ray_rows[n / rect.w.max(1)]);
-                    plan.eye_exponent((r.d0 + x as f64 * r.dx).normalize())
-                })
-                .collect();
-            (exps, ctx_ref.eye_spans())
+            let mut exps = vec![0.0f64; rect.area()];
+            exps.par_chunks_mut(rect.w.max(1))
+                .zip(&ray_rows)
+                .for_each(|(row, r)| eye_exponents(plan, r, row));
+            let spans = rayon::join(|| ctx_ref.eye_spans(), || ctx_ref.light_row_spans());
+            (exps, spans)
         },
     );
+    ctx.light_spans = light_spans;
     let eye_h = plan.eye.dot(plan.h);
     // The light buffers T_j in a ring, T_j in slot (j − first) mod n; each
     // slot starts as T_first. The light update of slice k writes T_{k+1}
@@ -1431,6 +1454,35 @@ static HAS_AVX512: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
 static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 });
+
+/// The per-pixel exponents `Δ/|dir·h|/δ` of one framelet row of rays
+/// (pixel `i` of `out` in column `r.column + i`).
+fn eye_exponents(plan: &Plan, r: &RayRow, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { eye_exponents_avx2(plan, r, out) };
+    }
+    eye_exponents_body(plan, r, out)
+}
+
+/// [`eye_exponents`] compiled for AVX2, which the compiler vectorises four
+/// pixels wide: the same operations in the same order (no contraction into
+/// fused multiply-adds), so the same values, at a quarter of a frame's
+/// 2–3.5 ms of set-up it took pixel by pixel.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn eye_exponents_avx2(plan: &Plan, r: &RayRow, out: &mut [f64]) {
+    eye_exponents_body(plan, r, out)
+}
+
+#[inline(always)]
+fn eye_exponents_body(plan: &Plan, r: &RayRow, out: &mut [f64]) {
+    for (i, e) in out.iter_mut().enumerate() {
+        let x = (r.column + i) as f64;
+        *e = plan.eye_exponent((r.d0 + x * r.dx).normalize());
+    }
+}
 
 /// Rows per parallel task at most: sixteen tasks per thread, so a slice
 /// costs one fork-join of a few dozen tasks (few enough to be cheap,
