@@ -58,6 +58,19 @@ pub(crate) struct LightKernel<'a> {
 }
 
 impl LightKernel<'_> {
+    /// The owned box's exclusive top along axis `a`: `vhi`, or the next
+    /// float above it where the top is closed (`x ≤ vhi` is `x < next_up(vhi)`
+    /// for every finite `x`), so the vector kernels test ownership with one
+    /// compare and no branch per axis.
+    #[inline(always)]
+    pub(crate) fn owned_below(&self, a: usize) -> f64 {
+        if self.closed[a] {
+            self.vhi[a].next_up()
+        } else {
+            self.vhi[a]
+        }
+    }
+
     /// Whether the kernel's 32-bit indices reach every voxel and table.
     pub fn fits(&self) -> bool {
         self.data.len() < (1 << 31) && self.empty.len() < (1 << 31)
@@ -74,11 +87,7 @@ impl LightKernel<'_> {
     ) -> Option<(__m256d, __m256d)> {
         for (a, &va) in v.iter().enumerate() {
             let lo = _mm256_cmp_pd(va, splat(self.vlo[a]), _CMP_GE_OQ);
-            let hi = if self.closed[a] {
-                _mm256_cmp_pd(va, splat(self.vhi[a]), _CMP_LE_OQ)
-            } else {
-                _mm256_cmp_pd(va, splat(self.vhi[a]), _CMP_LT_OQ)
-            };
+            let hi = _mm256_cmp_pd(va, splat(self.owned_below(a)), _CMP_LT_OQ);
             mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
         }
         if _mm256_movemask_pd(mask) == 0 {
@@ -394,12 +403,12 @@ pub(crate) fn lanes_below<const W: usize>(n: usize) -> u32 {
 /// Lanes of the `W` pixels from `i` that lie in `x0..=x1`, as a bit mask.
 #[inline(always)]
 pub(crate) fn span_lanes<const W: usize>(i: usize, x0: usize, x1: usize) -> u32 {
-    if x0 > x1 || x1 < i || x0 > i + W - 1 {
-        return 0;
-    }
-    let lo = x0.saturating_sub(i);
-    let hi = (x1 - i).min(W - 1);
-    ((1u32 << (hi + 1)) - 1) & !((1u32 << lo) - 1)
+    // Lanes [lo, hi) of the group, clamped to [0, W]; none when x0 > x1
+    // (then hi ≤ lo). Without branches: it runs for every group and slice.
+    let w = W as i64;
+    let lo = (x0 as i64 - i as i64).clamp(0, w);
+    let hi = (x1 as i64 + 1 - i as i64).clamp(0, w);
+    ((1u64 << hi) - 1) as u32 & !((1u64 << lo) - 1) as u32
 }
 
 /// The eye pass's row loop: the sampler and tables of a [`LightKernel`]

@@ -24,9 +24,7 @@ use std::mem::MaybeUninit;
 use crate::classify::{Few, Fine};
 use crate::field::{APRON, BRICK};
 use crate::passes::{Pixels, MAX_BLOCK};
-use crate::simd::{
-    lanes_below, narrow, span_lanes, transmit4, BlockSlice, EyeRow, LightKernel, LightSlice,
-};
+use crate::simd::{lanes_below, narrow, transmit4, BlockSlice, EyeRow, LightKernel, LightSlice};
 
 #[inline(always)]
 unsafe fn sp(x: f64) -> __m256d {
@@ -51,6 +49,15 @@ unsafe fn bits(m: __m256d) -> u8 {
 #[inline(always)]
 unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
     _mm256_and_pd(m, _mm256_cmp_pd::<OP>(a, b))
+}
+
+/// Lanes whose index `iv` lies in `x0..=x1` (none where `x0 > x1`), as
+/// [`span_lanes`] in vector lanes: two compares instead of the scalar
+/// mask and its expansion, for every group and slice.
+#[inline(always)]
+unsafe fn span_mask(iv: __m256d, x0: usize, x1: usize) -> __m256d {
+    let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(iv, sp(x0 as f64));
+    _mm256_and_pd(lo, _mm256_cmp_pd::<_CMP_LE_OQ>(iv, sp(x1 as f64)))
 }
 
 /// `i, i + 1, i + 2, i + 3` as `f64` lanes.
@@ -183,11 +190,7 @@ impl LightKernel<'_> {
     unsafe fn owned(&self, v: [__m256d; 3], mut m: __m256d) -> __m256d {
         for (a, &va) in v.iter().enumerate() {
             m = cmp::<_CMP_GE_OQ>(m, va, sp(self.vlo[a]));
-            m = if self.closed[a] {
-                cmp::<_CMP_LE_OQ>(m, va, sp(self.vhi[a]))
-            } else {
-                cmp::<_CMP_LT_OQ>(m, va, sp(self.vhi[a]))
-            };
+            m = cmp::<_CMP_LT_OQ>(m, va, sp(self.owned_below(a)));
         }
         m
     }
@@ -633,10 +636,11 @@ pub(crate) unsafe fn light_block(
             }
             let (ia, ib) = (c0 + 4 * g, c0 + 4 * g + 4);
             let (iva, ivb) = (iota(ia), iota(ib));
+            let live = [expand(live[0]), expand(live[1])];
             for (j, sl) in slices.iter().enumerate() {
-                let ma = live[0] & span_lanes::<4>(ia, sl.x0, sl.x1) as u8;
-                let mb = live[1] & span_lanes::<4>(ib, sl.x0, sl.x1) as u8;
-                if ma | mb == 0 {
+                let ma = _mm256_and_pd(live[0], span_mask(iva, sl.x0, sl.x1));
+                let mb = _mm256_and_pd(live[1], span_mask(ivb, sl.x0, sl.x1));
+                if bits(_mm256_or_pd(ma, mb)) == 0 {
                     continue;
                 }
                 let at = |iv: __m256d| {
@@ -646,7 +650,7 @@ pub(crate) unsafe fn light_block(
                         _mm256_fmadd_pd(iv, sp(step.z), sp(sl.base.z)),
                     ]
                 };
-                let r = k.owned_density_pair(at(iva), expand(ma), at(ivb), expand(mb));
+                let r = k.owned_density_pair(at(iva), ma, at(ivb), mb);
                 for (h, (d, m)) in r.into_iter().enumerate() {
                     if g + h < groups {
                         n += bits(m).count_ones() as u64;
@@ -753,17 +757,18 @@ pub(crate) unsafe fn eye_block(
             if live == [0, 0] {
                 continue;
             }
+            let live = [expand(live[0]), expand(live[1])];
+            let cols = [iota(c0 + 4 * g), iota(c0 + 4 * g + 4)];
             for (j, sl) in slices.iter().enumerate() {
                 let mut m = [_mm256_setzero_pd(); 2];
                 let mut t = [sp(0.0); 2];
                 let mut v = [[sp(0.0); 3]; 2];
                 for h in 0..2 {
-                    let span = live[h] & span_lanes::<4>(c0 + 4 * (g + h), sl.x0, sl.x1) as u8;
-                    if span == 0 {
-                        continue;
-                    }
+                    // (Halves past the step have no live lanes, and zero
+                    // rays: t = 0, no lane.)
+                    let span = _mm256_and_pd(live[h], span_mask(cols[h], sl.x0, sl.x1));
                     t[h] = _mm256_mul_pd(sp(sl.plane), inv_dh[h]);
-                    m[h] = cmp::<_CMP_GT_OQ>(expand(span), t[h], sp(0.0));
+                    m[h] = cmp::<_CMP_GT_OQ>(span, t[h], sp(0.0));
                     m[h] = cmp::<_CMP_LT_OQ>(m[h], t[h], sp(f64::INFINITY));
                     v[h] = [
                         _mm256_fmadd_pd(t[h], dv[h][0], sp(v0.x)),
@@ -976,6 +981,81 @@ mod tests {
             [d, l]
         };
         (out(pair), out(two))
+    }
+
+    /// The kernels' ownership test (one compare against `owned_below` per
+    /// face) is the regions' rule `vlo ≤ v < vhi`, or `v ≤ vhi` where the
+    /// top is closed, also exactly on the faces and a float beside them.
+    #[test]
+    fn ownership_is_the_regions_rule_on_and_beside_the_faces() {
+        if !crate::avx2_or_skip() {
+            return;
+        }
+        let (vlo, vhi) = ([-0.5, 2.0, 0.3], [19.5, 12.5, 14.0]);
+        for closed in [[true, true, false], [false, false, true]] {
+            let k = LightKernel {
+                data: &[],
+                bricked: &[],
+                bricked16: &[],
+                inv_levels: 1.0,
+                dims: [1; 3],
+                origin: [0; 3],
+                global: [1; 3],
+                empty: &[],
+                bricks: [1; 3],
+                brick_origin: [0; 3],
+                xs: &[0.0, f64::INFINITY],
+                alpha0: &[0.0],
+                slope: &[0.0],
+                start: &[0],
+                vlo,
+                vhi,
+                closed,
+                stop: 0.0,
+                base: tvr_scene::DVec3::ZERO,
+                step: tvr_scene::DVec3::ZERO,
+                exponent: 0.0,
+            };
+            let (mut inside, mut outside) = (0, 0);
+            for a in 0..3 {
+                let near = |x: f64| [x.next_down(), x, x.next_up()];
+                let xs: Vec<f64> = near(vlo[a]).into_iter().chain(near(vhi[a])).collect();
+                for group in xs.chunks(4) {
+                    let mut lanes = [[1.0f64; 4]; 3];
+                    for (l, &x) in group.iter().enumerate() {
+                        lanes[a][l] = x;
+                    }
+                    let want = |l: usize| {
+                        (0..3).all(|b| {
+                            let v = lanes[b][l];
+                            v >= vlo[b] && (v < vhi[b] || closed[b] && v <= vhi[b])
+                        })
+                    };
+                    // SAFETY: the CPU has AVX2 and FMA (checked above).
+                    let got = unsafe {
+                        let v = lanes.map(|x| _mm256_loadu_pd(x.as_ptr()));
+                        bits(k.owned(v, expand(0xf)))
+                    };
+                    for l in 0..group.len() {
+                        assert_eq!(
+                            got >> l & 1 == 1,
+                            want(l),
+                            "axis {a}, closed {closed:?}: {}",
+                            lanes[a][l]
+                        );
+                        if want(l) {
+                            inside += 1;
+                        } else {
+                            outside += 1;
+                        }
+                    }
+                }
+            }
+            assert!(
+                inside > 0 && outside > 0,
+                "{inside} inside, {outside} outside"
+            );
+        }
     }
 
     #[test]
