@@ -1036,12 +1036,11 @@ mod tests {
                         let v = lanes.map(|x| _mm256_loadu_pd(x.as_ptr()));
                         bits(k.owned(v, expand(0xf)))
                     };
-                    for l in 0..group.len() {
+                    for (l, x) in group.iter().enumerate() {
                         assert_eq!(
                             got >> l & 1 == 1,
                             want(l),
-                            "axis {a}, closed {closed:?}: {}",
-                            lanes[a][l]
+                            "axis {a}, closed {closed:?}: {x}"
                         );
                         if want(l) {
                             inside += 1;
