@@ -253,24 +253,10 @@ struct SimdTables {
 }
 
 impl<'a> Ctx<'a> {
-    /// The context, its light spans included.
+    /// The context without its light spans: [`Self::with_light_spans`]
+    /// adds them, or a caller computes them ([`Self::light_row_spans`])
+    /// beside other work (they took a serial 1.3–2 ms of each frame).
     fn new(
-        plan: &'a Plan,
-        field: Field<'a>,
-        tf: &tvr_transfer::TransferFunction,
-        region: &'a Region,
-        shading: Shading,
-        opts: Options,
-    ) -> Ctx<'a> {
-        let mut ctx = Ctx::without_light_spans(plan, field, tf, region, shading, opts);
-        ctx.light_spans = ctx.light_row_spans();
-        ctx
-    }
-
-    /// The context without its light spans, for a caller that computes them
-    /// ([`Self::light_row_spans`]) beside other work: they took a serial
-    /// 1.3–2 ms of each frame.
-    fn without_light_spans(
         plan: &'a Plan,
         field: Field<'a>,
         tf: &tvr_transfer::TransferFunction,
@@ -695,6 +681,12 @@ impl<'a> Ctx<'a> {
         Some(self.field.sample_voxel(x))
     }
 
+    /// The context with its light spans.
+    fn with_light_spans(mut self) -> Ctx<'a> {
+        self.light_spans = self.light_row_spans();
+        self
+    }
+
     /// Per light-texel row and slice, the texels to visit (with empty-space
     /// skipping).
     fn light_row_spans(&self) -> Option<RowSpans> {
@@ -1115,7 +1107,7 @@ fn light_pass_on_worker(
     shading: Shading,
     opts: Options,
 ) -> (LightBuffer, PassStats) {
-    let ctx = Ctx::new(plan, field, tf, region, shading, opts);
+    let ctx = Ctx::new(plan, field, tf, region, shading, opts).with_light_spans();
     let mut light = LightBuffer::ones(plan.light.res);
     for k in region.slice_range(plan.slices) {
         let c = plan.plane(k);
@@ -1202,7 +1194,7 @@ fn render_pass_on_worker(
             Vec::new(),
         );
     }
-    let mut ctx = Ctx::without_light_spans(plan, field, tf, region, shading, opts);
+    let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
         ctx.eye_stop = 2.0;
@@ -1710,7 +1702,8 @@ mod tests {
                 scattering: 0.0,
             };
             let region = Region::whole();
-            let ctx = Ctx::new(&plan, field, &tf, &region, shading, Options::default());
+            let ctx = Ctx::new(&plan, field, &tf, &region, shading, Options::default())
+                .with_light_spans();
             let eye = ctx.eye_spans().expect("spans come with skipping");
             let eye_h = plan.eye.dot(plan.h);
             let (w, h) = (camera.width, camera.height);
@@ -1821,7 +1814,7 @@ mod tests {
                     render_pass_on_worker(&plan, field, &tf, &region, shading, light, opts)
                 });
                 // T_j by the light pass's in-place updates, from T_0 = 1.
-                let ctx = Ctx::new(&plan, field, &tf, &region, shading, opts);
+                let ctx = Ctx::new(&plan, field, &tf, &region, shading, opts).with_light_spans();
                 let mut t = LightBuffer::ones(res);
                 let mut want = vec![t.clone()];
                 for k in 0..slices - 1 {
