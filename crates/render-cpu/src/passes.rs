@@ -1451,7 +1451,7 @@ static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
 /// (pixel `i` of `out` in column `r.column + i`).
 fn eye_exponents(plan: &Plan, r: &RayRow, out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if *HAS_AVX2 {
         // SAFETY: the CPU has AVX2.
         return unsafe { eye_exponents_avx2(plan, r, out) };
     }
