@@ -156,19 +156,18 @@ unsafe fn texel_pairs(t: &[f64], idx: __m128i) -> (__m256d, __m256d) {
 #[inline(always)]
 unsafe fn brick_axis(v: __m256d, origin: usize) -> (__m256d, __m256d) {
     let (fl, frac) = floor_frac(v);
-    let held = _mm256_sub_pd(_mm256_max_pd(fl, sp(0.0)), sp(origin as f64));
-    (held, frac)
+    (_mm256_sub_pd(fl, sp(origin as f64)), frac)
 }
 
-/// `⌊v⌋` and the fraction `v − ⌊v⌋` (0 where `v < 0`: clamp to edge).
+/// `max(⌊v⌋, 0)` and the fraction `v − ⌊v⌋`, 0 where `v < 0` (clamp to
+/// edge): both from `max(v, 0)`, three vector operations instead of four
+/// and the `max` on the index (the kernels are bound by their vector
+/// operations). (A NaN lane, never owned, gives 0 and 0.)
 #[inline(always)]
 unsafe fn floor_frac(v: __m256d) -> (__m256d, __m256d) {
-    let fl = _mm256_floor_pd(v);
-    let frac = _mm256_and_pd(
-        _mm256_cmp_pd::<_CMP_GE_OQ>(fl, sp(0.0)),
-        _mm256_sub_pd(v, fl),
-    );
-    (fl, frac)
+    let c = _mm256_max_pd(v, sp(0.0));
+    let fl = _mm256_floor_pd(c);
+    (fl, _mm256_sub_pd(c, fl))
 }
 
 /// A held index to its brick and its place in the brick, `(⌊i/B⌋, i mod B)`,
@@ -287,10 +286,7 @@ impl LightKernel<'_> {
             let (fla, fa) = floor_frac(va[a]);
             let (flb, fb) = floor_frac(vb[a]);
             let fl = _mm256_set_m128i(_mm256_cvttpd_epi32(flb), _mm256_cvttpd_epi32(fla));
-            held[a] = _mm256_sub_epi32(
-                _mm256_max_epi32(fl, _mm256_setzero_si256()),
-                _mm256_set1_epi32(self.origin[a] as i32),
-            );
+            held[a] = _mm256_sub_epi32(fl, _mm256_set1_epi32(self.origin[a] as i32));
             frac[a] = [fa, fb];
         }
         let ((bx, lx), (by, ly), (bz, lz)) = (split8(held[0]), split8(held[1]), split8(held[2]));
