@@ -274,8 +274,9 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
 /// `Σ tⁱ/i!` to `t⁹` ([`EXP_SERIES`]) by Estrin's scheme: pairs
 /// `aᵢ + aᵢ₊₁t`, joined by `t²`, then `t⁴` and `t⁸`, so the chain of
 /// dependent operations is four steps after `t⁸` instead of Horner's nine.
-/// On Zen 3 that took 3–5 % off a CT-head frame (the second stages wait on
-/// `(1 − A)^e`), though shortening the rest of its chain gained nothing
+/// On Zen 3 that took 3–5 % off a CT-head frame, though shortening the
+/// rest of its chain gained nothing, and later probes found the kernels
+/// bound by their vector operations rather than by chains
 /// (docs/performance.md). Equal to Horner's rule up to rounding.
 #[inline(always)]
 unsafe fn exp_series(t: __m256d) -> __m256d {
