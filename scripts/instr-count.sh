@@ -31,8 +31,8 @@ fi
 # The render pass with all it calls; the kernels' own instructions, which
 # callgrind lists per source file of their inlined code, summed.
 callgrind_annotate --inclusive=yes --threshold=100 "$out" 2>/dev/null |
-    awk '!/=>/ && /passes.rs:tvr_render_cpu::passes::render_pass_on_worker / {
-             gsub(",", "", $1); print "render pass   " $1; exit }'
+    awk '!/=>/ && /passes.rs:tvr_render_cpu::passes::render_pass_on_worker / && !done {
+             gsub(",", "", $1); print "render pass   " $1; done = 1 }'
 callgrind_annotate --threshold=100 "$out" 2>/dev/null |
     awk '!/=>/ && /simd[0-9]*::eye_block( |$)/ { gsub(",", "", $1); e += $1 }
          !/=>/ && /simd[0-9]*::light_block( |$)/ { gsub(",", "", $1); l += $1 }
