@@ -53,11 +53,13 @@ unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
 
 /// Lanes whose index `iv` lies in `x0..=x1` (none where `x0 > x1`), as
 /// [`span_lanes`] in vector lanes: two compares instead of the scalar
-/// mask and its expansion, for every group and slice.
+/// mask and its expansion, for every group and slice. The bounds come as
+/// `f64`, converted once a block: without AVX-512 a `usize` takes six
+/// instructions to convert.
 #[inline(always)]
-unsafe fn span_mask(iv: __m256d, x0: usize, x1: usize) -> __m256d {
-    let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(iv, sp(x0 as f64));
-    _mm256_and_pd(lo, _mm256_cmp_pd::<_CMP_LE_OQ>(iv, sp(x1 as f64)))
+unsafe fn span_mask(iv: __m256d, (x0, x1): (f64, f64)) -> __m256d {
+    let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(iv, sp(x0));
+    _mm256_and_pd(lo, _mm256_cmp_pd::<_CMP_LE_OQ>(iv, sp(x1)))
 }
 
 /// `i, i + 1, i + 2, i + 3` as `f64` lanes.
@@ -610,6 +612,11 @@ pub(crate) unsafe fn light_block(
     assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
     assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
     let (step, e) = (k.step, sp(k.exponent));
+    // The slices' column spans as f64 (see `span_mask`).
+    let mut bounds = [(0.0, 0.0); MAX_BLOCK];
+    for (b, s) in bounds.iter_mut().zip(slices) {
+        *b = (s.x0 as f64, s.x1 as f64);
+    }
     let mut n = 0u64;
     let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut masks = [[0u8; MAX_BLOCK]; G];
@@ -634,8 +641,8 @@ pub(crate) unsafe fn light_block(
             let (iva, ivb) = (iota(ia), iota(ib));
             let live = [expand(live[0]), expand(live[1])];
             for (j, sl) in slices.iter().enumerate() {
-                let ma = _mm256_and_pd(live[0], span_mask(iva, sl.x0, sl.x1));
-                let mb = _mm256_and_pd(live[1], span_mask(ivb, sl.x0, sl.x1));
+                let ma = _mm256_and_pd(live[0], span_mask(iva, bounds[j]));
+                let mb = _mm256_and_pd(live[1], span_mask(ivb, bounds[j]));
                 if bits(_mm256_or_pd(ma, mb)) == 0 {
                     continue;
                 }
@@ -723,6 +730,11 @@ pub(crate) unsafe fn eye_block(
     let (tx, ty) = (texel(e.e_x), texel(e.e_y));
     // The light lookups by texel pairs, where a row holds two texels.
     let pairs = e.res >= 2;
+    // The slices' column spans as f64 (see `span_mask`).
+    let mut bounds = [(0.0, 0.0); MAX_BLOCK];
+    for (b, s) in bounds.iter_mut().zip(slices) {
+        *b = (s.x0 as f64, s.x1 as f64);
+    }
     let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut ts = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut masks = [[0u8; MAX_BLOCK]; G];
@@ -761,11 +773,12 @@ pub(crate) unsafe fn eye_block(
                 let mut v = [[sp(0.0); 3]; 2];
                 for h in 0..2 {
                     // (Halves past the step have no live lanes, and zero
-                    // rays: t = 0, no lane.)
-                    let span = _mm256_and_pd(live[h], span_mask(cols[h], sl.x0, sl.x1));
+                    // rays: t = 0, no lane.) No test of `t < ∞`: a ray
+                    // along the slices would put a coordinate at ±∞ or
+                    // NaN, which the ownership test rejects.
+                    let span = _mm256_and_pd(live[h], span_mask(cols[h], bounds[j]));
                     t[h] = _mm256_mul_pd(sp(sl.plane), inv_dh[h]);
                     m[h] = cmp::<_CMP_GT_OQ>(span, t[h], sp(0.0));
-                    m[h] = cmp::<_CMP_LT_OQ>(m[h], t[h], sp(f64::INFINITY));
                     v[h] = [
                         _mm256_fmadd_pd(t[h], dv[h][0], sp(v0.x)),
                         _mm256_fmadd_pd(t[h], dv[h][1], sp(v0.y)),
