@@ -54,12 +54,42 @@ unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
 /// Lanes whose index `iv` lies in `x0..=x1` (none where `x0 > x1`), as
 /// [`span_lanes`] in vector lanes: two compares instead of the scalar
 /// mask and its expansion, for every group and slice. The bounds come as
-/// `f64`, converted once a block: without AVX-512 a `usize` takes six
-/// instructions to convert.
+/// `f64`, converted once a block ([`span_bounds`]): without AVX-512 a
+/// `usize` takes six instructions to convert.
 #[inline(always)]
 unsafe fn span_mask(iv: __m256d, (x0, x1): (f64, f64)) -> __m256d {
     let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(iv, sp(x0));
     _mm256_and_pd(lo, _mm256_cmp_pd::<_CMP_LE_OQ>(iv, sp(x1)))
+}
+
+/// A block's slice that covers the columns `x0..=x1` of its row.
+trait Span {
+    fn span(&self) -> (usize, usize);
+}
+
+impl Span for LightSlice {
+    fn span(&self) -> (usize, usize) {
+        (self.x0, self.x1)
+    }
+}
+
+impl Span for BlockSlice<'_> {
+    fn span(&self) -> (usize, usize) {
+        (self.x0, self.x1)
+    }
+}
+
+/// The column spans of a block's slices as `f64`, for [`span_mask`] (slots
+/// past the slices unused). A loop, not an iterator adaptor with a closure:
+/// such closures were called rather than inlined into the AVX2 kernels.
+#[inline(always)]
+fn span_bounds<S: Span>(slices: &[S]) -> [(f64, f64); MAX_BLOCK] {
+    let mut out = [(0.0, 0.0); MAX_BLOCK];
+    for (b, s) in out.iter_mut().zip(slices) {
+        let (x0, x1) = s.span();
+        *b = (x0 as f64, x1 as f64);
+    }
+    out
 }
 
 /// `i, i + 1, i + 2, i + 3` as `f64` lanes.
@@ -612,11 +642,7 @@ pub(crate) unsafe fn light_block(
     assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
     assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
     let (step, e) = (k.step, sp(k.exponent));
-    // The slices' column spans as f64 (see `span_mask`).
-    let mut bounds = [(0.0, 0.0); MAX_BLOCK];
-    for (b, s) in bounds.iter_mut().zip(slices) {
-        *b = (s.x0 as f64, s.x1 as f64);
-    }
+    let bounds = span_bounds(slices);
     let mut n = 0u64;
     let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut masks = [[0u8; MAX_BLOCK]; G];
@@ -730,11 +756,7 @@ pub(crate) unsafe fn eye_block(
     let (tx, ty) = (texel(e.e_x), texel(e.e_y));
     // The light lookups by texel pairs, where a row holds two texels.
     let pairs = e.res >= 2;
-    // The slices' column spans as f64 (see `span_mask`).
-    let mut bounds = [(0.0, 0.0); MAX_BLOCK];
-    for (b, s) in bounds.iter_mut().zip(slices) {
-        *b = (s.x0 as f64, s.x1 as f64);
-    }
+    let bounds = span_bounds(slices);
     let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut ts = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
     let mut masks = [[0u8; MAX_BLOCK]; G];
