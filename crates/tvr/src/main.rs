@@ -178,7 +178,7 @@ struct SceneFlags {
     /// objdiv, halfvecdiv or auto (for distributed runs) [default: the config's, else objdiv].
     #[arg(long, value_parser = decomposition)]
     decomposition: Option<Decomposition>,
-    /// Pass-3 compositing over ranks: direct, radixk or reduce [default: direct].
+    /// Pass-3 compositing over ranks: direct, radixk or reduce.
     #[arg(long, value_parser = Compositor::parse, default_value = "direct")]
     compositor: Compositor,
 }
