@@ -2,27 +2,29 @@
 //! per second from a density grid, taken the way the passes take them
 //! (oblique planes of samples, one plane after another, in voxel units),
 //! with the same sampler, voxels and run-time choice of instruction set:
-//! the AVX-512 or else the AVX2 sampler, on the bricked copy of 16-bit
-//! voxels that the passes read for the CT and MRI sets (the plain loops on
-//! `f32` densities where the CPU has neither). The renderer's samples per
-//! second are quoted as a fraction of it.
+//! the AVX-512 or else the AVX2 sampler, on a bricked copy of the voxel
+//! type the scene's own copy has (16-bit numerators for the CT and MRI
+//! sets, `f32` for float data; the plain loops on `f32` densities where
+//! the CPU has neither). The renderer's samples per second are quoted as
+//! a fraction of it.
 
-use crate::field::Field;
+use crate::field::{Field, Voxels};
 use rayon::prelude::*;
 use std::time::Instant;
 use tvr_scene::DVec3;
 
-/// The ceiling's voxels are 16-bit: `q/LEVELS`.
+/// The ceiling's densities are 16-bit values `q/LEVELS`, held as such
+/// (`u16` voxels) or as `f32`.
 const LEVELS: f64 = 65535.0;
 
-/// Trilinear samples per second, all threads together, from an `n³` grid,
-/// each thread taking `per_thread` samples.
-pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
+/// Trilinear samples per second, all threads together, from an `n³` grid
+/// of `voxels`, each thread taking `per_thread` samples.
+pub fn trilinear_rate(n: usize, per_thread: usize, voxels: Voxels) -> f64 {
     let data = grid(n);
     let field = plain(&data, n);
     // The passes' vector samplers read the bricked copy, as in a frame.
-    let bricks = (crate::Simd::Avx512.available() > crate::Simd::Scalar)
-        .then(|| crate::field::Bricks::new(&field, Some(LEVELS)));
+    let bricks =
+        (crate::Simd::Avx512.available() > crate::Simd::Scalar).then(|| bricked(&field, voxels));
     let field = match &bricks {
         Some(b) => field.with_bricks(b),
         None => field,
@@ -37,6 +39,17 @@ pub fn trilinear_rate(n: usize, per_thread: usize) -> f64 {
     let taken: usize = runs.iter().map(|r| r.1).sum();
     std::hint::black_box(runs);
     taken as f64 / secs
+}
+
+/// The bricked copy of `field` (densities `q/LEVELS`) that holds `voxels`.
+fn bricked(field: &Field<'_>, voxels: Voxels) -> crate::field::Bricks {
+    let levels = match voxels {
+        Voxels::U16 => Some(LEVELS),
+        Voxels::F32 => None,
+    };
+    let b = crate::field::Bricks::new(field, levels);
+    debug_assert_eq!(b.voxels(), voxels);
+    b
 }
 
 /// Densities of 16-bit data (`q/65535`), as the CT and MRI sets have, on
@@ -177,15 +190,22 @@ mod tests {
     use super::*;
 
     /// The ceiling times real trilinear samples: the sampler it runs (the
-    /// vector one on the bricked 16-bit copy, where the CPU has one) sums
-    /// each row as the scalar sampler does on the plain `f32` grid, sample
-    /// for sample, to the 16-bit copy's rounding.
+    /// vector one on the bricked copy, 16-bit or `f32`, where the CPU has
+    /// one) sums each row as the scalar sampler does on the plain `f32`
+    /// grid, sample for sample, to the 16-bit copy's rounding.
     #[test]
     fn the_ceiling_takes_the_trilinear_samples_of_the_scalar_sampler() {
+        for voxels in [Voxels::U16, Voxels::F32] {
+            ceiling_rows_equal_the_scalar_sampler(voxels);
+        }
+    }
+
+    fn ceiling_rows_equal_the_scalar_sampler(voxels: Voxels) {
         let n = 24;
         let data = grid(n);
         let field = plain(&data, n);
-        let bricks = crate::field::Bricks::new(&field, Some(LEVELS));
+        let bricks = bricked(&field, voxels);
+        assert_eq!(bricks.voxels(), voxels);
         let bricked = field.with_bricks(&bricks);
         let mut fast = row_sampler(&bricked, n);
         let (mut rows_seen, mut worst) = (0, 0.0f64);
@@ -209,6 +229,9 @@ mod tests {
             "mean {}",
             sum / taken as f64
         );
-        assert!(worst < 1e-6, "largest difference of a row's sum: {worst:e}");
+        assert!(
+            worst < 1e-6,
+            "{voxels:?}: largest difference of a row's sum: {worst:e}"
+        );
     }
 }

@@ -186,7 +186,36 @@ impl Bricks {
     }
 }
 
+/// How a bricked copy holds its voxels: what the passes' samplers read,
+/// and so what the sampling ceiling must read to be quoted against them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Voxels {
+    /// `u16` numerators of a common denominator (8- and 16-bit data over
+    /// an integer range).
+    U16,
+    /// `f32` densities (float data, or a range that is not an integer).
+    F32,
+}
+
+impl Voxels {
+    /// Its name in `tvr bench`'s output: `u16` or `f32`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Voxels::U16 => "u16",
+            Voxels::F32 => "f32",
+        }
+    }
+}
+
 impl Bricks {
+    /// Which voxels this copy holds.
+    pub fn voxels(&self) -> Voxels {
+        match self.data {
+            BrickData::F32(_) => Voxels::F32,
+            BrickData::U16 { .. } => Voxels::U16,
+        }
+    }
+
     /// The voxels as the AVX-512 sampler reads them: `f32` densities, or
     /// `u16` numerators and `1/levels` (the other slice empty).
     pub fn views(&self) -> (&[f32], &[u16], f64) {

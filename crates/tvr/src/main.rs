@@ -450,8 +450,10 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// This machine's trilinear-sampling ceiling, as `tvr bench --ceiling`
 /// quotes it: samples a second in cache and from memory, the same per
-/// thread, and the frame rate a frame's samples at the faster rate allow.
+/// thread, and the frame rate a frame's samples at the faster rate allow,
+/// from the voxel type the scene's bricked copy holds.
 struct Ceiling {
+    voxels: tvr_render_cpu::Voxels,
     cache: f64,
     mem: f64,
     per_thread: (f64, f64),
@@ -525,16 +527,19 @@ fn cmd_bench(
     };
     // Ceiling: a 64³ grid (0.7 MiB as bricked 16-bit voxels, in cache) and
     // a 400³ one (182 MiB, from memory), all threads, the median of 5 runs
-    // each.
+    // each, of the voxel type the scene's passes read (the ranks' copies
+    // are alike: one type and one range for the whole volume).
     let ceil = ceiling.then(|| {
+        let voxels = data.bricks.voxels();
         let rate = |n: usize, per: usize| {
             let mut v: Vec<f64> = (0..5)
-                .map(|_| tvr_render_cpu::trilinear_rate(n, per))
+                .map(|_| tvr_render_cpu::trilinear_rate(n, per, voxels))
                 .collect();
             median(&mut v)
         };
         let (cache, mem) = (rate(64, 4_000_000), rate(400, 4_000_000));
         Ceiling {
+            voxels,
             cache,
             mem,
             // The issue's figure is per core: the ceiling runs one thread a
@@ -583,6 +588,7 @@ fn cmd_bench(
             j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / c.cache);
             j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / c.mem);
             j["ceiling_fps"] = serde_json::json!(c.fps);
+            j["ceiling_voxels"] = serde_json::json!(c.voxels.name());
         }
         println!(
             "{}",
@@ -613,8 +619,9 @@ fn cmd_bench(
         println!("  peak memory per rank (KiB): {peak_kib:?}");
         if let Some(c) = &ceil {
             println!(
-                "  ceiling (trilinear, 16-bit voxels, {threads} threads): {:.1} M/s in cache ({:.1} a thread), \
+                "  ceiling (trilinear, {} voxels, {threads} threads): {:.1} M/s in cache ({:.1} a thread), \
                  {:.1} M/s from memory ({:.1} a thread); renderer at {:.0} % / {:.0} % of it",
+                c.voxels.name(),
                 c.cache / 1e6,
                 c.per_thread.0 / 1e6,
                 c.mem / 1e6,

@@ -2,8 +2,10 @@
 //! does not depend on the thread count, and it stays below what the
 //! passes would take without skipping (every pixel and every light texel
 //! on every slice), and it names the kernels that ran; with `--ceiling`
-//! it quotes the renderer against the sampling ceiling.
+//! it quotes the renderer against the sampling ceiling, taken from the
+//! voxel type the scene's passes read.
 
+use std::path::PathBuf;
 use std::process::Command;
 
 /// `tvr bench --json` on a small synthetic scene.
@@ -13,8 +15,13 @@ fn bench_json(threads: &str) -> serde_json::Value {
 
 /// [`bench_json`] with more flags.
 fn bench_json_with(threads: &str, more: &[&str]) -> serde_json::Value {
+    bench_scene_json("synthetic:40x36x32", threads, more)
+}
+
+/// `tvr bench --json` on `scene`, small frames.
+fn bench_scene_json(scene: &str, threads: &str, more: &[&str]) -> serde_json::Value {
     let o = Command::new(env!("CARGO_BIN_EXE_tvr"))
-        .args(["bench", "synthetic:40x36x32", "--frames", "3", "--json"])
+        .args(["bench", scene, "--frames", "3", "--json"])
         .args(["--width", "64", "--height", "48", "--slices", "50"])
         .args(["--shadow-res", "32", "--threads", threads])
         .args(more)
@@ -104,4 +111,22 @@ fn bench_quotes_the_renderer_against_the_ceiling() {
     assert!(close(bound, cache.max(mem) / per_frame), "{json}");
     // A frame does more than take its samples, so it is slower than that.
     assert!(num("fps") < bound, "{json}");
+}
+
+/// The ceiling samples the voxel type the scene's bricked copy holds: 8-bit
+/// data as `u16` numerators, the seed's float nucleon as `f32`. (Quoted
+/// against the 16-bit ceiling, a float scene would look slower than it is
+/// beside its own sampler.)
+#[test]
+fn the_ceiling_reads_the_voxels_the_passes_read() {
+    let nucleon = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/seed_format/nucleon/nucleon.cfg");
+    let cases = [
+        ("synthetic:40x36x32".to_string(), "u16"),
+        (nucleon.display().to_string(), "f32"),
+    ];
+    for (scene, want) in cases {
+        let json = bench_scene_json(&scene, "2", &["--ceiling"]);
+        assert_eq!(json["ceiling_voxels"], want, "{scene}: {json}");
+    }
 }
