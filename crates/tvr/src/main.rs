@@ -525,10 +525,11 @@ fn cmd_bench(
         tvr_mpi::Split::Bricks(g) => format!("objdiv {}x{}x{}", g[0], g[1], g[2]),
         tvr_mpi::Split::Slabs => "halfvecdiv".to_string(),
     };
-    // Ceiling: a 64³ grid (0.7 MiB as bricked 16-bit voxels, in cache) and
-    // a 400³ one (182 MiB, from memory), all threads, the median of 5 runs
-    // each, of the voxel type the scene's passes read (the ranks' copies
-    // are alike: one type and one range for the whole volume).
+    // Ceiling: a 64³ grid (0.7 MiB as bricked 16-bit voxels, twice that as
+    // `f32`: in cache) and a 400³ one (182 or 364 MiB: from memory), all
+    // threads, the median of 5 runs each, of the voxel type the scene's
+    // passes read (the ranks' copies are alike: one type and one range for
+    // the whole volume).
     let ceil = ceiling.then(|| {
         let voxels = data.bricks.voxels();
         let rate = |n: usize, per: usize| {
