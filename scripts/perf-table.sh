@@ -42,4 +42,5 @@ print("| `%s` | %d | %d² | %.1f [%.1f–%.1f] | %.2f | %.1f M | %.2f M | %.1f %
 ' <<<"$json"
 done
 echo
-echo "($(nproc) cores, $frames frames a scene, $("$tvr" bench synthetic:8x8x8 --frames 1 --json | python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["kernels"], "kernels on", j["cpu"])'))"
+# The kernels and the CPU, from the last scene's run (all ran alike).
+python3 -c 'import json, sys; j = json.loads(sys.stdin.read()); print("(%d cores, %d frames a scene, %s kernels on %s)" % (int(sys.argv[1]), j["frames"], j["kernels"], j["cpu"]))' "$(nproc)" <<<"$json"

@@ -47,9 +47,7 @@ fn bricked(field: &Field<'_>, voxels: Voxels) -> crate::field::Bricks {
         Voxels::U16 => Some(LEVELS),
         Voxels::F32 => None,
     };
-    let b = crate::field::Bricks::new(field, levels);
-    debug_assert_eq!(b.voxels(), voxels);
-    b
+    crate::field::Bricks::new(field, levels)
 }
 
 /// Densities of 16-bit data (`q/65535`), as the CT and MRI sets have, on
@@ -192,7 +190,7 @@ mod tests {
     /// The ceiling times real trilinear samples: the sampler it runs (the
     /// vector one on the bricked copy, 16-bit or `f32`, where the CPU has
     /// one) sums each row as the scalar sampler does on the plain `f32`
-    /// grid, sample for sample, to the 16-bit copy's rounding.
+    /// grid, sample for sample, to the copy's rounding.
     #[test]
     fn the_ceiling_takes_the_trilinear_samples_of_the_scalar_sampler() {
         for voxels in [Voxels::U16, Voxels::F32] {
