@@ -148,6 +148,29 @@ unsafe fn trilinear16(c: [__m128i; 4], fx: __m256d, fy: __m256d, fz: __m256d) ->
     lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
 }
 
+/// The trilinear interpolation of four lanes from the bricked `f32` copy
+/// `d` at voxel offsets `base` (lanes of `m`), as
+/// [`LightKernel::owned_density`] forms it: `f32` pairs of rows `y, y + 1`
+/// of layers `z, z + 1`, in that order.
+#[inline(always)]
+unsafe fn trilinear32(
+    d: &[f32],
+    base: __m128i,
+    m: __m256d,
+    fx: __m256d,
+    fy: __m256d,
+    fz: __m256d,
+) -> __m256d {
+    const A: i32 = APRON as i32;
+    let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
+    let (c00, c10) = (pairs32(d, base, m, fx), pairs32(d, at(A), m, fx));
+    let (c01, c11) = (
+        pairs32(d, at(A * A), m, fx),
+        pairs32(d, at(A * A + A), m, fx),
+    );
+    lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+}
+
 /// Four `f32` voxel pairs gathered as 64-bit elements, likewise.
 #[inline(always)]
 unsafe fn pairs32(data: &[f32], idx: __m128i, m: __m256d, fx: __m256d) -> __m256d {
@@ -290,10 +313,11 @@ impl LightKernel<'_> {
 
 impl LightKernel<'_> {
     /// [`Self::owned_density`] for two groups of four at once (`a` and
-    /// `b`): where both read the bricked `u16` copy, the brick and voxel
-    /// indices are formed as eight `i32` lanes and the voxels come by
-    /// eight-wide gathers; the interpolation is the four-lane one, so the
-    /// densities are bit-identical.
+    /// `b`): where both read a bricked copy, the brick and voxel indices
+    /// are formed as eight `i32` lanes (the `u16` and `f32` copies share
+    /// their layout), and the voxels come by eight-wide gathers of `u16`
+    /// pairs or four-wide ones of `f32` pairs; the interpolation is the
+    /// four-lane one, so the densities are bit-identical.
     #[inline(always)]
     unsafe fn owned_density_pair(
         &self,
@@ -302,7 +326,7 @@ impl LightKernel<'_> {
         vb: [__m256d; 3],
         mb: __m256d,
     ) -> [(__m256d, __m256d); 2] {
-        if self.bricked16.is_empty() {
+        if !self.has_bricks() {
             return [self.owned_density(va, ma), self.owned_density(vb, mb)];
         }
         let (ma, mb) = (self.owned(va, ma), self.owned(vb, mb));
@@ -345,6 +369,17 @@ impl LightKernel<'_> {
         const A: usize = APRON;
         let local = _mm256_add_epi32(mul8(_mm256_add_epi32(mul8(lz, A), ly), A), lx);
         let base = _mm256_add_epi32(mul8(brick, A * A * A), local);
+        if self.bricked16.is_empty() {
+            // `f32` pairs (x, x + 1) as 64-bit elements, a half at a time.
+            let d = &self.bricked;
+            let (lo, hi) = (
+                _mm256_castsi256_si128(base),
+                _mm256_extracti128_si256::<1>(base),
+            );
+            let da = trilinear32(d, lo, fa, frac[0][0], frac[1][0], frac[2][0]);
+            let db = trilinear32(d, hi, fb, frac[0][1], frac[1][1], frac[2][1]);
+            return [(da, fa), (db, fb)];
+        }
         let d = self.bricked16.as_ptr() as *const i32;
         let q = [
             pairs16x8(d, base, 0, full),
@@ -1088,25 +1123,41 @@ mod tests {
         }
     }
 
+    /// The pair sampler on both bricked copies, `u16` (12-bit data) and
+    /// `f32` (data that no integer range reproduces).
     #[test]
     fn the_pair_sampler_equals_two_four_lane_samples_bit_for_bit() {
         if !crate::avx2_or_skip() {
             return;
         }
+        for voxels in [crate::Voxels::U16, crate::Voxels::F32] {
+            pair_sampler_equals_two_four_lane_samples(voxels);
+        }
+    }
+
+    fn pair_sampler_equals_two_four_lane_samples(voxels: crate::Voxels) {
         let mut next = crate::uniforms();
         let dims = [21, 13, 18];
+        let levels = (voxels == crate::Voxels::U16).then_some(4095.0);
         let vol = tvr_volume::Densities {
             dims,
             data: (0..dims.iter().product())
-                .map(|_| ((next() * 4095.0).round() / 4095.0) as f32)
+                .map(|_| match levels {
+                    Some(l) => ((next() * l).round() / l) as f32,
+                    None => next() as f32,
+                })
                 .collect(),
         };
         let field = crate::Field::whole(&vol);
-        let bricks = crate::Bricks::new(&field, Some(4095.0));
+        let bricks = crate::Bricks::new(&field, levels);
+        assert_eq!(
+            bricks.voxels(),
+            voxels,
+            "the test needs the {voxels:?} copy"
+        );
         let field = field.with_bricks(&bricks);
         let grid = crate::field::brick_grid(dims);
         let (bricked, bricked16, inv_levels) = field.brick_views();
-        assert!(!bricked16.is_empty(), "the test needs the u16 copy");
         // Every third brick empty; or no flags at all (as the ceiling).
         let flags: Vec<i32> = (0..grid.iter().product())
             .map(|b| (b % 3 == 1) as i32)
@@ -1165,7 +1216,7 @@ mod tests {
                     assert_eq!(
                         (pair[0][lane].to_bits(), pair[1][lane]),
                         (two[0][lane].to_bits(), two[1][lane]),
-                        "case {case}, lane {lane}, origin {origin:?}, flags {}: {:?}",
+                        "{voxels:?}, case {case}, lane {lane}, origin {origin:?}, flags {}: {:?}",
                         !empty.is_empty(),
                         v.map(|a| a[lane])
                     );
