@@ -149,9 +149,9 @@ unsafe fn trilinear16(c: [__m128i; 4], fx: __m256d, fy: __m256d, fz: __m256d) ->
 }
 
 /// The trilinear interpolation of four lanes from the bricked `f32` copy
-/// `d` at voxel offsets `base` (lanes of `m`), as
-/// [`LightKernel::owned_density`] forms it: `f32` pairs of rows `y, y + 1`
-/// of layers `z, z + 1`, in that order.
+/// `d` at voxel offsets `base` (lanes of `m`): `f32` pairs of rows
+/// `y, y + 1` of layers `z, z + 1`, in that order (the four-lane and the
+/// pair sampler both take it, so they agree bit for bit).
 #[inline(always)]
 unsafe fn trilinear32(
     d: &[f32],
@@ -295,19 +295,15 @@ impl LightKernel<'_> {
         let a = A as f64;
         let local = _mm256_fmadd_pd(lz, sp(a * a), _mm256_fmadd_pd(ly, sp(a), lx));
         let base = _mm256_cvttpd_epi32(_mm256_fmadd_pd(brick, sp(a * a * a), local));
-        let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
-        let (i00, i10, i01, i11) = (base, at(A), at(A * A), at(A * A + A));
         if !self.bricked16.is_empty() {
             // Four gathers of u16 pairs (x, x + 1), and q/levels at the end.
+            let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
             let d = &self.bricked16;
-            let c = [i00, i10, i01, i11].map(|i| pairs16(d, i, m32));
+            let c = [base, at(A), at(A * A), at(A * A + A)].map(|i| pairs16(d, i, m32));
             let q = trilinear16(c, fx, fy, fz);
             return (_mm256_mul_pd(q, sp(self.inv_levels)), full);
         }
-        let d = &self.bricked;
-        let (c00, c10) = (pairs32(d, i00, m, fx), pairs32(d, i10, m, fx));
-        let (c01, c11) = (pairs32(d, i01, m, fx), pairs32(d, i11, m, fx));
-        (lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), full)
+        (trilinear32(self.bricked, base, m, fx, fy, fz), full)
     }
 }
 
@@ -371,7 +367,7 @@ impl LightKernel<'_> {
         let base = _mm256_add_epi32(mul8(brick, A * A * A), local);
         if self.bricked16.is_empty() {
             // `f32` pairs (x, x + 1) as 64-bit elements, a half at a time.
-            let d = &self.bricked;
+            let d = self.bricked;
             let (lo, hi) = (
                 _mm256_castsi256_si128(base),
                 _mm256_extracti128_si256::<1>(base),
