@@ -17,6 +17,10 @@ pub struct Classifier {
     /// For bin `b` of `[0, 1]` in `LUT` bins, the segment holding `b/LUT`:
     /// a starting point, so finding a segment takes a step or two.
     start: Vec<u16>,
+    /// The closed density intervals over which the opacity is exactly 0
+    /// (maximal runs of control-point densities whose A is 0, reaching
+    /// `±∞` at the table's ends), for [`Self::transparent`].
+    zero: Vec<(f64, f64)>,
 }
 
 /// Bins of the segment-finding table.
@@ -49,12 +53,47 @@ impl Classifier {
                 xs.partition_point(|&x| x <= d).saturating_sub(1) as u16
             })
             .collect();
+        // Runs of consecutive points of zero opacity: between two such
+        // points the slope is 0, so A evaluates to 0 exactly; below the
+        // first point A is the first point's, beyond the last the last's.
+        let mut zero: Vec<(f64, f64)> = Vec::new();
+        let last = xs.len() - 1;
+        let mut j = 0;
+        while j <= last {
+            if base[j][3] != 0.0 {
+                j += 1;
+                continue;
+            }
+            let first = j;
+            while j < last && base[j + 1][3] == 0.0 {
+                j += 1;
+            }
+            let lo = if first == 0 {
+                f64::NEG_INFINITY
+            } else {
+                xs[first]
+            };
+            let hi = if j == last { f64::INFINITY } else { xs[j] };
+            zero.push((lo, hi));
+            j += 1;
+        }
         Classifier {
             xs,
             base,
             slope,
             start,
+            zero,
         }
+    }
+
+    /// Whether every density in `[lo, hi]` has zero opacity: whether the
+    /// range lies in a run of control points of zero opacity (or beyond
+    /// the first or last such point), where A evaluates to 0 exactly.
+    /// That is `max_alpha(lo, hi) ≤ 0` (the tests compare them) in two
+    /// compares a run instead of the segment search: the per-brick test
+    /// took 1.3 ms of each Visible Human frame's set-up.
+    pub fn transparent(&self, lo: f64, hi: f64) -> bool {
+        self.zero.iter().any(|&(a, b)| a <= lo && hi <= b)
     }
 
     /// The segment `j` with `xs[j] ≤ d < xs[j+1]` (0 below `xs[0]`) and
@@ -416,6 +455,55 @@ mod tests {
                 let v = shown.c0[k][s] + shown.slope[k][s] * dc;
                 assert!((v - c.rgba(d)[k]).abs() < 1e-12, "d = {d}, channel {k}");
             }
+        }
+    }
+
+    #[test]
+    fn transparent_is_max_alpha_at_most_zero() {
+        let opacities = [
+            vec![(0.2, 0.0), (0.25, 1.0), (0.7, 0.1)],
+            // The CT head's: zero below 0.12, a plateau, back to zero at
+            // one point, then up.
+            vec![
+                (0.0, 0.0),
+                (0.12, 0.0),
+                (0.16, 0.004),
+                (0.3, 0.004),
+                (0.38, 0.0),
+                (0.42, 0.15),
+                (1.0, 0.5),
+            ],
+            vec![(0.1, 0.5), (0.4, 0.0), (0.6, 0.0), (0.9, 0.3)],
+            vec![(0.3, 0.7), (0.8, 0.0)],
+            vec![(0.5, 0.0)],
+            vec![(0.5, 0.25)],
+        ];
+        for a in opacities {
+            let tf = TransferFunction {
+                curves: [
+                    Curve::new(vec![(0.1, 0.2), (0.5, 0.9)]).unwrap(),
+                    Curve::new(vec![(0.0, 1.0), (0.35, 0.0), (1.0, 0.5)]).unwrap(),
+                    Curve::constant(0.4),
+                    Curve::new(a.clone()).unwrap(),
+                ],
+            };
+            let c = Classifier::new(&tf);
+            let mut ends: Vec<f64> = (-2..=42).map(|i| i as f64 / 40.0).collect();
+            for &x in &c.xs {
+                // The points, beside them and the floats next to them.
+                let (below, above) = (x.next_down(), x.next_up());
+                ends.extend([x, x - 1e-12, x + 1e-12, below, above]);
+            }
+            let mut zero = 0;
+            for &lo in &ends {
+                for &hi in ends.iter().filter(|&&hi| hi >= lo) {
+                    let want = c.max_alpha(lo, hi) <= 0.0;
+                    assert_eq!(c.transparent(lo, hi), want, "{a:?}: [{lo}, {hi}]");
+                    zero += usize::from(want);
+                }
+            }
+            // Each curve but the last has ranges of zero opacity.
+            assert!(zero > 0 || a[0].1 > 0.0, "{a:?}");
         }
     }
 

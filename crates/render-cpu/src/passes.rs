@@ -269,7 +269,7 @@ impl<'a> Ctx<'a> {
             (true, Some(m)) => Some(
                 m.range
                     .iter()
-                    .map(|&(lo, hi)| cls.max_alpha(lo as f64, hi as f64) <= 0.0)
+                    .map(|&(lo, hi)| cls.transparent(lo as f64, hi as f64))
                     .collect::<Vec<bool>>(),
             ),
             _ => None,
