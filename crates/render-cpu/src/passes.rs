@@ -163,24 +163,54 @@ fn bounds_by(
 /// Pixel coordinates (centre of pixel `x` at `x`) of world points; `None`
 /// if a point is not in front of the eye (then the whole screen is used).
 fn project(plan: &Plan, pts: &[DVec3]) -> Option<Vec<(f64, f64)>> {
-    pts.iter().map(|&p| project_point(plan, p)).collect()
+    let to = Projector::new(plan);
+    pts.iter().map(|&p| to.point(p)).collect()
 }
 
-/// [`project`] of one point.
-#[inline]
-fn project_point(plan: &Plan, p: DVec3) -> Option<(f64, f64)> {
-    let cam = &plan.camera;
-    let b = &plan.basis;
-    let t = cam.tan_half_fov();
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let d = p - plan.eye;
-    let z = d.dot(b.f);
-    if z <= 1e-9 {
-        return None;
+/// The camera's projection with its constants taken once: `tan` of the
+/// half field of view for every corner was most of the 3.4–3.9 ms that
+/// the eye spans' boxes took a Visible Human frame.
+struct Projector {
+    eye: DVec3,
+    basis: tvr_scene::Basis,
+    /// `tan(fov_y/2)`, and that times `W/H`.
+    t: f64,
+    tw: f64,
+    w: f64,
+    h: f64,
+}
+
+impl Projector {
+    fn new(plan: &Plan) -> Projector {
+        let cam = &plan.camera;
+        let t = cam.tan_half_fov();
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        Projector {
+            eye: plan.eye,
+            basis: plan.basis,
+            t,
+            tw: t * w / h,
+            w,
+            h,
+        }
     }
-    let a = d.dot(b.r) / z / (t * w / h);
-    let bb = d.dot(b.u) / z / t;
-    Some(((a + 1.0) * 0.5 * w - 0.5, (1.0 - bb) * 0.5 * h - 0.5))
+
+    /// [`project`] of one point.
+    #[inline]
+    fn point(&self, p: DVec3) -> Option<(f64, f64)> {
+        let b = &self.basis;
+        let d = p - self.eye;
+        let z = d.dot(b.f);
+        if z <= 1e-9 {
+            return None;
+        }
+        let a = d.dot(b.r) / z / self.tw;
+        let bb = d.dot(b.u) / z / self.t;
+        Some((
+            (a + 1.0) * 0.5 * self.w - 0.5,
+            (1.0 - bb) * 0.5 * self.h - 0.5,
+        ))
+    }
 }
 
 /// The screen rectangle the region covers (the framelet's rectangle).
@@ -702,13 +732,14 @@ impl<'a> Ctx<'a> {
     fn eye_spans(&self) -> Option<RowSpans> {
         self.empty.as_ref()?;
         let (w, h) = (self.plan.camera.width, self.plan.camera.height);
+        let to = Projector::new(self.plan);
         Some(row_spans(
             self.plan,
             w,
             h,
             &self.boxes,
             // Per box, without a vector of its corners (thousands a frame).
-            |corners| match corners.map(|p| project_point(self.plan, p)) {
+            |corners| match corners.map(|p| to.point(p)) {
                 px if px.contains(&None) => (0, w - 1, 0, h - 1),
                 px => tight_bounds_of(px.into_iter().flatten(), w, h)
                     .map_or((1, 0, 1, 0), |b| (b.x0, b.x1, b.y0, b.y1)),
