@@ -65,11 +65,22 @@ def volume(path):
             keys[k.strip()] = v.strip()
         elif line:
             files.append(os.path.join(os.path.dirname(path), line))
+    for k in ("width", "height", "depth", "voxeltype"):
+        if k not in keys:
+            fail(f"{path}: no '{k}=' line")
     types = {"unsigned-char": "u1", "unsigned-short": "<u2"}
     if keys.get("voxeltype") not in types:
         fail(f"{path}: voxeltype must be one of {', '.join(types)}")
-    dims = [int(keys[k]) for k in ("width", "height", "depth")]
-    raw = b"".join(open(f, "rb").read() for f in files)
+    try:
+        dims = [int(keys[k]) for k in ("width", "height", "depth")]
+    except ValueError:
+        fail(f"{path}: width, height and depth must be integers")
+    raw = b""
+    for f in files:
+        try:
+            raw += open(f, "rb").read()
+        except OSError as e:
+            fail(f"{f} (named in {path}): {e.strerror}")
     v = np.frombuffer(raw, dtype=types[keys["voxeltype"]])
     if v.size < np.prod(dims):
         fail(f"{path}: the data files hold {v.size} voxels, not {np.prod(dims)}")

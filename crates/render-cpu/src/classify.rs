@@ -245,7 +245,9 @@ impl Classifier {
     }
 
     /// The largest opacity over densities `[lo, hi]`: the curve is linear
-    /// between control points, so it is attained at an end or a point.
+    /// between control points, so it is attained at an end or a point
+    /// (the tests' definition of [`Self::transparent`]).
+    #[cfg(test)]
     pub fn max_alpha(&self, lo: f64, hi: f64) -> f64 {
         let mut m = self.alpha(lo).max(self.alpha(hi));
         // The points inside lie after lo's segment start: found by the
@@ -502,8 +504,9 @@ mod tests {
                     zero += usize::from(want);
                 }
             }
-            // Each curve but the last has ranges of zero opacity.
-            assert!(zero > 0 || a[0].1 > 0.0, "{a:?}");
+            // Ranges of zero opacity exactly where a point has it (all
+            // but the last curve).
+            assert_eq!(zero > 0, a.iter().any(|p| p.1 == 0.0), "{a:?}");
         }
     }
 
