@@ -45,6 +45,8 @@ def curve(path):
             x, y = (float(t) for t in line.split())
         except ValueError:
             fail(f"{path}:{n}: expected two numbers 'x y', found '{line}'")
+        if xs and x <= xs[-1]:
+            fail(f"{path}:{n}: x must increase, {x} follows {xs[-1]}")
         xs.append(x)
         ys.append(y)
     if not xs:
@@ -68,6 +70,8 @@ def volume(path):
     for k in ("width", "height", "depth", "voxeltype"):
         if k not in keys:
             fail(f"{path}: no '{k}=' line")
+    if keys.get("endian", "little") != "little":
+        fail(f"{path}: only little-endian data is read here")
     types = {"unsigned-char": "u1", "unsigned-short": "<u2"}
     if keys.get("voxeltype") not in types:
         fail(f"{path}: voxeltype must be one of {', '.join(types)}")
