@@ -1,0 +1,1 @@
+//! The seed's three-pass frame (work in progress).

@@ -1,0 +1,1 @@
+//! Where the tests find their data (work in progress).
