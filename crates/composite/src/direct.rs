@@ -3,7 +3,7 @@
 //! (only its rectangle travels), the owner composites the parts in eye
 //! order, and the bands go to rank 0.
 
-use crate::{pack, unpack, Comm, Framelet, Image, Rect};
+use crate::{unpack, Comm, Framelet, Image, Rect};
 
 /// Rows of band `b` of `n` over `height` rows.
 pub(crate) fn band(b: usize, n: usize, height: usize) -> (usize, usize) {
@@ -21,7 +21,7 @@ pub(crate) fn composite(
     let outgoing = (0..n)
         .map(|b| {
             let (y0, y1) = band(b, n, height);
-            pack(&framelet.rows(y0, y1))
+            framelet.rows(y0, y1).to_bytes()
         })
         .collect();
     let incoming = comm.exchange(outgoing);
@@ -47,7 +47,7 @@ pub(crate) fn gather_rows(
     let _ = height;
     let part = img.framelet(active);
     if comm.rank() != 0 {
-        comm.send(&pack(&part), 0);
+        comm.send(&part.to_bytes(), 0);
         return None;
     }
     let mut out = Image::transparent(img.width, img.height);

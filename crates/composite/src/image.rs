@@ -78,6 +78,32 @@ impl Rect {
 }
 
 impl Framelet {
+    /// The framelet as it travels: its rectangle as four little-endian
+    /// `u64` (`x, y, w, h`), then its pixels' `f32`s in native order.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut v = Vec::with_capacity(32 + 16 * self.pixels.len());
+        for c in [self.rect.x, self.rect.y, self.rect.w, self.rect.h] {
+            v.extend_from_slice(&(c as u64).to_le_bytes());
+        }
+        v.extend_from_slice(crate::to_bytes(&self.pixels));
+        v
+    }
+
+    /// The inverse of [`Framelet::to_bytes`]; `None` if the bytes are not
+    /// a framelet (too short, or pixels that do not fill the rectangle).
+    pub fn from_bytes(b: &[u8]) -> Option<Framelet> {
+        let head = b.get(..32)?;
+        let [x, y, w, h] = std::array::from_fn(|i| {
+            let c: [u8; 8] = head[8 * i..8 * i + 8].try_into().expect("8 bytes");
+            u64::from_le_bytes(c) as usize
+        });
+        let pixels: Vec<Rgba> = crate::from_bytes(&b[32..])?;
+        (pixels.len() == w.checked_mul(h)?).then_some(Framelet {
+            rect: Rect { x, y, w, h },
+            pixels,
+        })
+    }
+
     /// The part of the framelet within rows `[y0, y1)`.
     pub fn rows(&self, y0: usize, y1: usize) -> Framelet {
         let r = self.rect.rows(y0, y1);

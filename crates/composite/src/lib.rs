@@ -1,9 +1,11 @@
 //! Compositing for translucentvr: premultiplied RGBA images and framelets
 //! (a screen rectangle and its pixels: the sparse form that travels between
-//! ranks), the *over* operator, and the compositing algorithms, one per file
-//! behind [`composite`], written against the small [`Comm`] trait. It knows
-//! nothing of volumes.
+//! ranks), the *over* operator, the [`Comm`] transport between ranks (bytes
+//! only), and the compositing algorithms, one per file behind
+//! [`composite`], written against it. It knows nothing of volumes. The
+//! contracts are in `docs/design.md`.
 
+mod comm;
 mod direct;
 mod image;
 mod reduce;
@@ -11,37 +13,8 @@ mod swap;
 mod threads;
 pub use threads::ThreadComm;
 
+pub use comm::{from_bytes, to_bytes, ByteOp, Comm, LocalComm};
 pub use image::{over, Framelet, Image, Rect, Rgba};
-
-/// What the ranks of a frame can do together. A single-process run uses
-/// [`LocalComm`]; an MPI run implements the same calls over MPI.
-pub trait Comm {
-    /// This rank, `0..size()`.
-    fn rank(&self) -> usize;
-    /// Number of ranks.
-    fn size(&self) -> usize;
-    /// Sends `outgoing[r]` to every rank `r` (its own included) and returns
-    /// what each rank sent to this one, indexed by sender. Collective.
-    fn exchange(&self, outgoing: Vec<Vec<f32>>) -> Vec<Vec<f32>>;
-    /// Sends `data` to rank `to` (blocking until it can be reused).
-    fn send(&self, data: &[f32], to: usize);
-    /// Receives what rank `from` sends.
-    fn recv(&self, from: usize) -> Vec<f32>;
-    /// Sends `data` to rank `to` and receives from rank `from` at once.
-    fn send_recv(&self, data: &[f32], to: usize, from: usize) -> Vec<f32>;
-    /// `MPI_Reduce` with premultiplied *over* of whole frames on a
-    /// communicator ordered by `eye_order` (front first); rank 0 gets the
-    /// result. Collective.
-    fn reduce_over(&self, frame: Vec<f32>, eye_order: &[usize]) -> Option<Vec<f32>>;
-    /// The smallest `lo` and largest `hi` over all ranks.
-    fn all_min_max(&self, lo: f64, hi: f64) -> (f64, f64);
-    /// Elementwise sum over all ranks, in place.
-    fn all_sum(&self, v: &mut [u64]);
-    /// Every rank's `v` on rank 0 (indexed by rank), `None` elsewhere.
-    fn gather(&self, v: &[f64]) -> Option<Vec<Vec<f64>>>;
-    /// Bytes this rank has sent since the last call.
-    fn take_bytes_sent(&self) -> u64;
-}
 
 /// The compositing algorithms.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,88 +65,65 @@ pub fn composite(
     }
 }
 
-/// A framelet as it travels: `[x, y, w, h, pixels…]` (small integers are
-/// exact in `f32`).
-pub(crate) fn pack(f: &Framelet) -> Vec<f32> {
-    let mut v = Vec::with_capacity(4 + 4 * f.pixels.len());
-    v.extend([f.rect.x, f.rect.y, f.rect.w, f.rect.h].map(|c| c as f32));
-    for p in &f.pixels {
-        v.extend_from_slice(p);
-    }
-    v
+/// A framelet another rank sent; the ranks run one program, so anything
+/// else is a bug, not input.
+pub(crate) fn unpack(b: &[u8]) -> Framelet {
+    Framelet::from_bytes(b).expect("a framelet from another rank")
 }
 
-/// The inverse of [`pack`].
-pub(crate) fn unpack(v: &[f32]) -> Framelet {
-    let [x, y, w, h] = [v[0], v[1], v[2], v[3]].map(|c| c as usize);
-    let pixels = v[4..]
-        .chunks_exact(4)
-        .map(|c| [c[0], c[1], c[2], c[3]])
-        .collect();
-    Framelet {
-        rect: Rect { x, y, w, h },
-        pixels,
+/// `front ∘ back` for pixels as bytes: [`over`], for the reduction.
+fn over_bytes(front: &[u8], back: &mut [u8]) {
+    for (f, b) in front.chunks_exact(16).zip(back.chunks_exact_mut(16)) {
+        let o = over(pixel(f), pixel(b));
+        for (c, v) in b.chunks_exact_mut(4).zip(o) {
+            c.copy_from_slice(&v.to_ne_bytes());
+        }
     }
 }
 
-/// The one-rank communicator: every collective is a local copy.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct LocalComm;
+/// Premultiplied *over*, pixel by pixel, as a [`ByteOp`]: what
+/// `MPI_Reduce` composites with.
+pub const OVER: ByteOp = ByteOp {
+    unit: 16,
+    apply: over_bytes,
+};
 
-impl Comm for LocalComm {
-    fn rank(&self) -> usize {
-        0
-    }
-    fn size(&self) -> usize {
-        1
-    }
-    fn exchange(&self, outgoing: Vec<Vec<f32>>) -> Vec<Vec<f32>> {
-        outgoing
-    }
-    fn send(&self, _data: &[f32], _to: usize) {
-        unreachable!("one rank never sends")
-    }
-    fn recv(&self, _from: usize) -> Vec<f32> {
-        unreachable!("one rank never receives")
-    }
-    fn send_recv(&self, data: &[f32], _to: usize, _from: usize) -> Vec<f32> {
-        data.to_vec()
-    }
-    fn reduce_over(&self, frame: Vec<f32>, _eye_order: &[usize]) -> Option<Vec<f32>> {
-        Some(frame)
-    }
-    fn all_min_max(&self, lo: f64, hi: f64) -> (f64, f64) {
-        (lo, hi)
-    }
-    fn all_sum(&self, _v: &mut [u64]) {}
-    fn gather(&self, v: &[f64]) -> Option<Vec<Vec<f64>>> {
-        Some(vec![v.to_vec()])
-    }
-    fn take_bytes_sent(&self) -> u64 {
-        0
+/// One pixel from its 16 bytes.
+fn pixel(b: &[u8]) -> Rgba {
+    std::array::from_fn(|c| {
+        f32::from_ne_bytes([b[4 * c], b[4 * c + 1], b[4 * c + 2], b[4 * c + 3]])
+    })
+}
+
+/// `back = front · back`, element by element over `f32` maps.
+fn multiply_bytes(front: &[u8], back: &mut [u8]) {
+    for (f, b) in front.chunks_exact(4).zip(back.chunks_exact_mut(4)) {
+        let p = f32::from_ne_bytes([f[0], f[1], f[2], f[3]])
+            * f32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
+        b.copy_from_slice(&p.to_ne_bytes());
     }
 }
+
+/// Elementwise multiplication of `f32` transmittance maps, as a
+/// [`ByteOp`]: what the light pass scans with.
+pub const MULTIPLY: ByteOp = ByteOp {
+    unit: 4,
+    apply: multiply_bytes,
+};
 
 /// Exclusive scan with elementwise multiplication along `light_order`
 /// (ranks, front first): on return `map` holds the product of the maps of
-/// all ranks before this one (all ones for the first). A pipeline along the
-/// order: each rank waits for the product of those before it.
+/// all ranks before this one (all ones for the first), which is exactly
+/// its initial light buffer: light reaches a region only through the
+/// regions before it.
 pub fn exscan_multiply(comm: &dyn Comm, map: &mut [f32], light_order: &[usize]) {
-    let me = comm.rank();
-    let pos = light_order
-        .iter()
-        .position(|&r| r == me)
-        .expect("rank in light order");
-    let product = if pos == 0 {
-        vec![1.0; map.len()]
-    } else {
-        comm.recv(light_order[pos - 1])
-    };
-    if pos + 1 < light_order.len() {
-        let next: Vec<f32> = product.iter().zip(map.iter()).map(|(a, b)| a * b).collect();
-        comm.send(&next, light_order[pos + 1]);
+    match comm.exscan(to_bytes(map), light_order, MULTIPLY) {
+        Some(before) => {
+            let before: Vec<f32> = from_bytes(&before).expect("a light map of whole floats");
+            map.copy_from_slice(&before);
+        }
+        None => map.fill(1.0),
     }
-    map.copy_from_slice(&product);
 }
 
 #[cfg(test)]
@@ -195,7 +145,7 @@ mod tests {
         assert_eq!(img.get(1, 0), [0.1, 0.2, 0.3, 0.5]);
         assert_eq!(img.get(1, 1), [0.0, 0.0, 0.0, 0.25]);
         assert_eq!(img.get(0, 0), [0.0; 4]);
-        assert_eq!(unpack(&pack(&f)), f);
+        assert_eq!(Framelet::from_bytes(&f.to_bytes()), Some(f.clone()));
         let mut m = vec![0.5f32; 3];
         exscan_multiply(&LocalComm, &mut m, &[0]);
         assert_eq!(m, vec![1.0; 3]);

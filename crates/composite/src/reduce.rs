@@ -1,8 +1,9 @@
-//! The baseline: every rank expands its framelet to a whole frame and
-//! `MPI_Reduce` composites the frames with a non-commutative *over* on a
-//! communicator ordered front to back. Transparent pixels travel too.
+//! The baseline: every rank expands its framelet to a whole frame and a
+//! reduction (`MPI_Reduce` under MPI) composites the frames with the
+//! non-commutative [`crate::OVER`] along the eye order. Transparent pixels
+//! travel too.
 
-use crate::{Comm, Framelet, Image};
+use crate::{from_bytes, to_bytes, Comm, Framelet, Image, OVER};
 
 pub(crate) fn composite(
     comm: &dyn Comm,
@@ -13,14 +14,10 @@ pub(crate) fn composite(
 ) -> Option<Image> {
     let mut frame = Image::transparent(width, height);
     frame.over_framelet_below(&framelet);
-    let flat: Vec<f32> = frame.pixels.iter().flatten().copied().collect();
-    let out = comm.reduce_over(flat, eye_order)?;
+    let out = comm.reduce(to_bytes(&frame.pixels).to_vec(), eye_order, OVER)?;
     Some(Image {
         width,
         height,
-        pixels: out
-            .chunks_exact(4)
-            .map(|c| [c[0], c[1], c[2], c[3]])
-            .collect(),
+        pixels: from_bytes(&out).expect("a reduced frame of whole pixels"),
     })
 }

@@ -7,7 +7,7 @@
 //! of non-transparent pixels of each half travels.
 
 use crate::direct::gather_rows;
-use crate::{pack, unpack, Comm, Framelet, Image, Rect};
+use crate::{unpack, Comm, Framelet, Image, Rect};
 
 pub(crate) fn composite(
     comm: &dyn Comm,
@@ -30,7 +30,7 @@ pub(crate) fn composite(
     // Folding: positions 2i + 1 < 2·extra hand their framelet to 2i.
     let index = if pos < 2 * extra {
         if pos % 2 == 1 {
-            comm.send(&pack(&framelet), eye_order[pos - 1]);
+            comm.send(&framelet.to_bytes(), eye_order[pos - 1]);
             // Out of the swap; nothing of the frame stays here.
             return gather_rows(comm, img, Rect::default(), height);
         }
@@ -60,7 +60,7 @@ pub(crate) fn composite(
             ((mid, y1), (y0, mid))
         };
         let out = img.framelet(active.rows(give.0, give.1));
-        let got = unpack(&comm.send_recv(&pack(&out), swapper(partner), swapper(partner)));
+        let got = unpack(&comm.send_recv(&out.to_bytes(), swapper(partner), swapper(partner)));
         if partner < index {
             img.over_framelet_above(&got);
         } else {

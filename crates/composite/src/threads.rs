@@ -2,30 +2,24 @@
 //! the distributed code runs with several ranks in one test process, next
 //! to the real MPI runs.
 
-use crate::{over, Comm};
+use crate::Comm;
 use std::cell::Cell;
 use std::sync::mpsc::{channel, Receiver, Sender};
-
-enum Msg {
-    F32(Vec<f32>),
-    F64(Vec<f64>),
-    U64(Vec<u64>),
-}
 
 /// One rank of a [`ThreadComm::group`].
 pub struct ThreadComm {
     rank: usize,
-    to: Vec<Sender<Msg>>,
-    from: Vec<Receiver<Msg>>,
+    to: Vec<Sender<Vec<u8>>>,
+    from: Vec<Receiver<Vec<u8>>>,
     sent: Cell<u64>,
 }
 
 impl ThreadComm {
     /// `n` connected ranks; move each to its own thread.
     pub fn group(n: usize) -> Vec<ThreadComm> {
-        let mut tx: Vec<Vec<Option<Sender<Msg>>>> =
+        let mut tx: Vec<Vec<Option<Sender<Vec<u8>>>>> =
             (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
-        let mut rx: Vec<Vec<Option<Receiver<Msg>>>> =
+        let mut rx: Vec<Vec<Option<Receiver<Vec<u8>>>>> =
             (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
         for a in 0..n {
             for b in 0..n {
@@ -46,27 +40,11 @@ impl ThreadComm {
             .collect()
     }
 
-    fn put(&self, to: usize, m: Msg) {
-        let bytes = match &m {
-            Msg::F32(v) => 4 * v.len(),
-            Msg::F64(v) => 8 * v.len(),
-            Msg::U64(v) => 8 * v.len(),
-        };
+    fn put(&self, to: usize, m: Vec<u8>) {
         if to != self.rank {
-            self.sent.set(self.sent.get() + bytes as u64);
+            self.sent.set(self.sent.get() + m.len() as u64);
         }
         self.to[to].send(m).expect("peer rank alive");
-    }
-
-    fn get(&self, from: usize) -> Msg {
-        self.from[from].recv().expect("peer rank alive")
-    }
-
-    fn get_f32(&self, from: usize) -> Vec<f32> {
-        match self.get(from) {
-            Msg::F32(v) => v,
-            _ => panic!("message of another type"),
-        }
     }
 }
 
@@ -77,77 +55,31 @@ impl Comm for ThreadComm {
     fn size(&self) -> usize {
         self.to.len()
     }
-    fn exchange(&self, outgoing: Vec<Vec<f32>>) -> Vec<Vec<f32>> {
-        for (r, v) in outgoing.into_iter().enumerate() {
-            self.put(r, Msg::F32(v));
-        }
-        (0..self.size()).map(|r| self.get_f32(r)).collect()
+    fn send(&self, data: &[u8], to: usize) {
+        self.put(to, data.to_vec());
     }
-    fn send(&self, data: &[f32], to: usize) {
-        self.put(to, Msg::F32(data.to_vec()));
+    fn recv(&self, from: usize) -> Vec<u8> {
+        self.from[from].recv().expect("peer rank alive")
     }
-    fn recv(&self, from: usize) -> Vec<f32> {
-        self.get_f32(from)
-    }
-    fn send_recv(&self, data: &[f32], to: usize, from: usize) -> Vec<f32> {
+    fn send_recv(&self, data: &[u8], to: usize, from: usize) -> Vec<u8> {
+        // Channels buffer, so sending first cannot deadlock.
         self.send(data, to);
         self.recv(from)
     }
-    fn reduce_over(&self, frame: Vec<f32>, eye_order: &[usize]) -> Option<Vec<f32>> {
-        if self.rank != 0 {
-            self.send(&frame, 0);
-            return None;
+    fn exchange(&self, outgoing: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+        for (r, v) in outgoing.into_iter().enumerate() {
+            self.put(r, v);
         }
-        let mut frames: Vec<Option<Vec<f32>>> = (0..self.size()).map(|_| None).collect();
-        frames[0] = Some(frame);
-        for (r, slot) in frames.iter_mut().enumerate().skip(1) {
-            *slot = Some(self.recv(r));
-        }
-        let mut acc = vec![0.0f32; frames[0].as_ref().map_or(0, Vec::len)];
-        for &r in eye_order {
-            let f = frames[r].as_ref().expect("every rank's frame");
-            for (a, b) in acc.chunks_exact_mut(4).zip(f.chunks_exact(4)) {
-                let o = over([a[0], a[1], a[2], a[3]], [b[0], b[1], b[2], b[3]]);
-                a.copy_from_slice(&o);
-            }
-        }
-        Some(acc)
+        (0..self.size()).map(|r| self.recv(r)).collect()
     }
-    fn all_min_max(&self, lo: f64, hi: f64) -> (f64, f64) {
-        for r in 0..self.size() {
-            self.put(r, Msg::F64(vec![lo, hi]));
-        }
-        (0..self.size()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
-            match self.get(r) {
-                Msg::F64(v) => (a.min(v[0]), b.max(v[1])),
-                _ => panic!("message of another type"),
-            }
-        })
+    fn barrier(&self) {
+        self.exchange(vec![Vec::new(); self.size()]);
     }
-    fn all_sum(&self, v: &mut [u64]) {
-        for r in 0..self.size() {
-            self.put(r, Msg::U64(v.to_vec()));
-        }
-        v.fill(0);
-        for r in 0..self.size() {
-            match self.get(r) {
-                Msg::U64(w) => v.iter_mut().zip(w).for_each(|(a, b)| *a += b),
-                _ => panic!("message of another type"),
-            }
-        }
-    }
-    fn gather(&self, v: &[f64]) -> Option<Vec<Vec<f64>>> {
-        self.put(0, Msg::F64(v.to_vec()));
-        if self.rank != 0 {
-            return None;
-        }
-        Some(
-            (0..self.size())
-                .map(|r| match self.get(r) {
-                    Msg::F64(w) => w,
-                    _ => panic!("message of another type"),
-                })
-                .collect(),
+    fn abort(&self, code: i32) -> ! {
+        panic!(
+            "rank {} of {} aborted the group with code {code}",
+            self.rank,
+            self.size()
         )
     }
     fn take_bytes_sent(&self) -> u64 {

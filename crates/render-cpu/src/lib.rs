@@ -1,5 +1,6 @@
 //! The CPU half-angle renderer of translucentvr, for one region of the
-//! volume (the whole volume, a brick or a slab of slices):
+//! volume (the whole volume, a brick or a slab of slices), plugged into
+//! the frame as [`CpuRenderer`] (a `tvr_frame::RegionRenderer`):
 //!
 //! - pass 1, [`light_pass`]: the light transmittance of the region alone on
 //!   the global light-buffer frame;
@@ -10,7 +11,7 @@
 //! - [`reference`]: a plain scalar implementation in double precision of
 //!   the same picture, for the tests.
 //!
-//! The optical model is DESIGN.md's, equation by equation; the production
+//! The optical model is `docs/design.md`'s, equation by equation; the production
 //! passes differ from the reference only in the order of the work (threads,
 //! per-slice clipping to the slice polygon, rays per row, blocks of slices, a merged
 //! classification table, skipping samples of zero opacity, vector kernels
@@ -22,6 +23,7 @@ mod field;
 mod light;
 mod passes;
 pub mod reference;
+mod renderer;
 mod simd;
 mod simd256;
 mod simd512;
@@ -34,81 +36,8 @@ pub use light::{scatter_sigma, LightBuffer};
 pub use passes::{
     light_pass, render_pass, screen_rect, Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON,
 };
-use tvr_scene::DVec3;
-
-/// The shading constants of a frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Shading {
-    /// `k_a`: unshadowed part of each sample's colour.
-    pub ambient: f64,
-    /// `k_d`: shadowed part, times the light buffer's transmittance.
-    pub diffuse: f64,
-    /// Forward-scattering strength `s` (0: off).
-    pub scattering: f64,
-}
-
-impl Default for Shading {
-    fn default() -> Self {
-        Shading {
-            ambient: 0.0,
-            diffuse: 1.0,
-            scattering: 0.0,
-        }
-    }
-}
-
-impl From<&tvr_scene::Light> for Shading {
-    fn from(l: &tvr_scene::Light) -> Self {
-        Shading {
-            ambient: l.ambient,
-            diffuse: l.diffuse,
-            scattering: l.scattering,
-        }
-    }
-}
-
-/// The part of the volume a rank renders, as the texture coordinates it
-/// owns: `u ∈ [lo, hi)` per axis, closed at `hi` where `hi_closed`, so a
-/// sample on a face shared by two regions is drawn exactly once (the passes
-/// test it in voxel units, `u·n − ½`, one expression on every rank).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Region {
-    /// Lowest owned texture coordinate per axis.
-    pub lo: [f64; 3],
-    /// Highest texture coordinate per axis.
-    pub hi: [f64; 3],
-    /// Whether `hi` itself is owned (the last brick along an axis).
-    pub hi_closed: [bool; 3],
-    /// The slices `[k0, k1)` it draws (a slab of `halfvecdiv`; all for the
-    /// whole volume and for bricks).
-    pub slices: (usize, usize),
-}
-
-impl Region {
-    /// The whole volume, `u ∈ [0, 1]³`.
-    pub fn whole() -> Region {
-        Region {
-            lo: [0.0; 3],
-            hi: [1.0; 3],
-            hi_closed: [true; 3],
-            slices: (0, usize::MAX),
-        }
-    }
-
-    /// The slices of a plan with `n` slices this region draws.
-    pub fn slice_range(&self, n: usize) -> std::ops::Range<usize> {
-        self.slices.0.min(n)..self.slices.1.min(n)
-    }
-
-    /// The region's box in world space, for a volume of size `s`:
-    /// `p = (u − ½)·s`.
-    pub fn world_box(&self, size: DVec3) -> (DVec3, DVec3) {
-        (
-            (DVec3::from(self.lo) - DVec3::splat(0.5)) * size,
-            (DVec3::from(self.hi) - DVec3::splat(0.5)) * size,
-        )
-    }
-}
+pub use renderer::CpuRenderer;
+pub use tvr_frame::{Region, Shading};
 
 /// Uniform numbers in `[0, 1)` from a xorshift generator, for the unit
 /// tests' random scenes (deterministic, no dependency).

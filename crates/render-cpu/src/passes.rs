@@ -82,12 +82,8 @@ pub const EYE_EPSILON: f64 = 4e-6;
 /// it could still lose changes a pixel by at most as much.
 pub const LIGHT_EPSILON: f64 = 4e-6;
 
-/// Counters of one pass.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct PassStats {
-    /// Volume samples evaluated (eye and light).
-    pub samples: u64,
-}
+// A pass's counters are the frame's own (samples, eye and light).
+pub use tvr_frame::PassStats;
 
 /// Inclusive pixel or texel bounds `[x0, x1] × [y0, y1]`.
 #[derive(Debug, Clone, Copy)]

@@ -13,7 +13,7 @@ pub use glam::DVec3;
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
 use tvr_transfer::{Curve, TransferFunction};
-use tvr_volume::{Densities, Volume};
+use tvr_volume::{Header, ReadOptions, SubVolume};
 
 /// Where the light comes from: the direction *toward* the light.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -199,19 +199,6 @@ pub struct Overrides {
     pub decomposition: Option<Decomposition>,
 }
 
-/// A scene's data, read and classified: what the renderers take.
-#[derive(Debug, Clone)]
-pub struct Loaded {
-    /// Densities in `[0, 1]` (flipped if the scene says so).
-    pub densities: Densities,
-    /// Physical size `s`, `max(s) = 1`.
-    pub size: [f64; 3],
-    /// The transfer function.
-    pub transfer: TransferFunction,
-    /// The slice count in force.
-    pub slices: usize,
-}
-
 /// File extensions that name a volume rather than a scene.
 fn is_volume_name(path: &Path) -> bool {
     if path.to_str().is_some_and(|s| s.starts_with("synthetic:")) {
@@ -373,33 +360,18 @@ impl Scene {
         Ok(())
     }
 
-    /// Reads the stored volume, applying `flipped`.
-    pub fn read_volume(&self) -> Result<Volume> {
-        let mut v =
-            tvr_volume::read_volume(&self.volume).map_err(|e| self.traced(e, &self.volume, 0))?;
-        if self.flipped {
-            v.flip_z();
-        }
-        Ok(v)
+    /// The header of the scene's volume (dims, type, extent); an error
+    /// about the file as a whole names the scene line that names it.
+    pub fn read_header(&self) -> Result<Header> {
+        tvr_volume::read_header(&self.volume).map_err(|e| self.traced(e, &self.volume, 0))
     }
 
-    /// Reads and classifies the data: densities, size, transfer function and
-    /// the slice count in force.
-    pub fn load_data(&self) -> Result<Loaded> {
-        let volume = self.read_volume()?;
-        self.classify(&volume)
-    }
-
-    /// Classifies an already-read volume under this scene's settings.
-    pub fn classify(&self, volume: &Volume) -> Result<Loaded> {
-        let densities = volume.densities(self.range)?;
-        let transfer = self.transfer_function(|| density_histogram(&densities.data))?;
-        Ok(Loaded {
-            size: volume.normalised_size(),
-            transfer,
-            slices: self.slice_count(volume.dims),
-            densities,
-        })
+    /// Voxels `[lo, hi)` of the scene's volume as stored (before
+    /// `flipped`), reading no more of the file than the box needs; errors
+    /// traced as [`Scene::read_header`]'s.
+    pub fn read_box(&self, lo: [usize; 3], hi: [usize; 3]) -> Result<SubVolume> {
+        tvr_volume::read_volume_box(&self.volume, lo, hi, &ReadOptions::default())
+            .map_err(|e| self.traced(e, &self.volume, 0))
     }
 
     /// The transfer function: the scene's curves, or the automatic one from
@@ -434,10 +406,15 @@ impl Scene {
 /// function's input.
 pub fn density_histogram(d: &[f32]) -> Vec<u64> {
     let mut hist = vec![0u64; 256];
+    add_to_density_histogram(&mut hist, d);
+    hist
+}
+
+/// Adds densities `d` to a 256-bin histogram made by [`density_histogram`].
+pub fn add_to_density_histogram(hist: &mut [u64], d: &[f32]) {
     for &v in d {
         hist[((v * 256.0) as usize).min(255)] += 1;
     }
-    hist
 }
 
 #[cfg(test)]
@@ -561,7 +538,7 @@ threads = 1
             "trace.cfg",
             CFG.replace("v.volume", "nothere.volume").as_bytes(),
         );
-        let e = Scene::load(&p).unwrap().load_data().unwrap_err();
+        let e = Scene::load(&p).unwrap().read_header().unwrap_err();
         assert_eq!((e.path.clone(), e.line), (p.clone(), Some(1)), "{e}");
         assert!(e.message.contains("nothere.volume: no such file"), "{e}");
     }

@@ -4,8 +4,6 @@
 //! here is decided in double precision from normalised vectors, so every
 //! renderer and every rank slices alike.
 
-mod decomp;
-pub use decomp::{balanced_ranges, brick_grid, cut, eye_order, light_order, Brick};
 use tvr_scene::{Basis, Camera, DVec3};
 
 /// The light buffer's plane: through the origin, perpendicular to `l`.

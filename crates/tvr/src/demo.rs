@@ -1,7 +1,15 @@
-//! The demo's embedded default (its volume is `synthetic:128x128x128`): the synthetic volume (made in code: a
-//! Kniss-style noise cloud around a dense torus) with built-in curves, so
-//! `tvr demo` needs no files at all.
+//! `tvr demo`: the built-in procedural volume (needs no files) with its
+//! built-in curves, rendered to a file. The volume is
+//! `synthetic:128x128x128` (made in code: a Kniss-style noise cloud around
+//! a dense torus).
 
+use crate::cli::SceneFlags;
+use crate::{output, start};
+use std::path::Path;
+use std::time::Instant;
+use tvr_composite::Comm;
+use tvr_error::Result;
+use tvr_scene::{Scene, TransferSource};
 use tvr_transfer::{Curve, TransferFunction};
 
 /// Edge length of the demo volume in voxels.
@@ -25,4 +33,33 @@ pub fn demo_transfer() -> TransferFunction {
             ]),
         ],
     }
+}
+
+/// Runs `tvr demo` on every rank of `comm`; rank 0 writes.
+pub fn run(output: &Path, flags: &SceneFlags, comm: &dyn Comm) -> Result<()> {
+    if comm.rank() == 0 {
+        output::check_writable(output)?;
+    }
+    let n = DEMO_SIZE;
+    let mut scene = Scene::for_volume(format!("synthetic:{n}x{n}x{n}"));
+    scene.transfer = TransferSource::Inline(demo_transfer());
+    scene.camera.azimuth = 35.0;
+    scene.camera.elevation = 25.0;
+    scene.render.slices = Some(256);
+    scene.render.background = [0.08, 0.08, 0.1];
+    scene.apply(&flags.overrides())?;
+    let (renderer, data) = start::start(&scene, comm)?;
+    let t = Instant::now();
+    if let (Some(img), _) = tvr_frame::frame(&scene, &data, &renderer, comm, flags.compositor) {
+        output::write_image(output, &img, scene.render.background)?;
+        println!(
+            "wrote {} ({} x {}, {} slices, {:.2} s)",
+            output.display(),
+            scene.camera.width,
+            scene.camera.height,
+            data.slices,
+            t.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
 }

@@ -1,27 +1,46 @@
 //! `tvr serve SCENE`: the interactive viewer in a web browser. Rank 0 runs
 //! the server (`tvr-server`) and prints the page's URL; every frame the page
-//! asks for, rank 0 sends the frame's settings (camera, light, render
-//! settings, the four curves, as a short `Vec<f32>`) to every other rank,
-//! and all ranks render it together with the same distributed frame as
-//! `tvr render`. The other ranks loop receiving settings and rendering
-//! until rank 0 tells them to stop.
+//! asks for, rank 0 sends the frame's settings (image size, camera, light,
+//! render settings and the four curves, as a JSON [`ToFollowers`] message)
+//! to every other rank, and all ranks render it together with the same
+//! distributed frame as `tvr render`. The other ranks loop receiving
+//! settings and rendering until rank 0 tells them to stop.
 
-use crate::ranks::{self, RankData};
-use crate::SceneFlags;
+use crate::cli::{load_scene, SceneFlags};
+use crate::start;
+use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::net::IpAddr;
 use std::path::Path;
 use tvr_composite::{Comm, Compositor};
 use tvr_error::{FileError, Result};
+use tvr_frame::{all_gather_f64, all_sum, RankData};
+use tvr_render_cpu::CpuRenderer;
 use tvr_scene::{density_histogram, DVec3, LightDir, Scene, TransferSource};
-use tvr_server::protocol::{DISTANCE_RANGE, MAX_SLICES, SHADOW_RES_RANGE};
+use tvr_server::protocol::{
+    curves_from_json, curves_json, CurvesJson, DISTANCE_RANGE, MAX_SLICES, SHADOW_RES_RANGE,
+};
 use tvr_server::{Backend, Config, CurveStore, Info, Rendered, Request, Server, View};
-use tvr_transfer::{Curve, TransferFunction};
+use tvr_transfer::TransferFunction;
 
-/// First word of a settings message: render this frame.
-const FRAME: f32 = 1.0;
-/// First word of a settings message: the viewer is closing.
-const STOP: f32 = 0.0;
+/// What rank 0 sends the other ranks of a viewer, as JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+enum ToFollowers {
+    /// Render this frame with rank 0.
+    Frame {
+        /// Image width.
+        width: usize,
+        /// Image height.
+        height: usize,
+        /// Camera, light and settings.
+        view: View,
+        /// The four curves.
+        curves: CurvesJson,
+    },
+    /// The viewer is closing.
+    Stop,
+}
 
 /// Runs the viewer of the scene at `path` (flags override it) on
 /// `bind:port` (port 0: a free one), over all ranks of `comm`.
@@ -32,15 +51,14 @@ pub fn run(
     bind: IpAddr,
     comm: &dyn Comm,
 ) -> Result<()> {
-    let scene = crate::load_scene(path, flags)?;
-    crate::set_threads(&scene);
-    let mut data = ranks::prepare(&scene, comm)?;
+    let scene = load_scene(path, flags)?;
+    let (renderer, mut data) = start::start(&scene, comm)?;
     // Held voxels (ghosts at inner brick faces count twice: fine for a
     // display), summed over ranks.
-    let mut histogram = density_histogram(&data.densities.data);
-    comm.all_sum(&mut histogram);
+    let mut histogram = density_histogram(&data.held.densities.data);
+    all_sum(comm, &mut histogram);
     if comm.rank() != 0 {
-        return follow(&scene, &mut data, comm, flags.compositor);
+        return follow(&scene, &mut data, &renderer, comm, flags.compositor);
     }
     let view = start_view(&scene, &data)?;
     let files = match &scene.transfer {
@@ -54,7 +72,7 @@ pub fn run(
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        dims: data.full_dims,
+        dims: data.held.global,
         ranks: comm.size(),
         width: scene.camera.width,
         height: scene.camera.height,
@@ -84,9 +102,9 @@ pub fn run(
     eprintln!(
         "tvr serve: {} ({} x {} x {} voxels) on {} rank(s); open the URL below; Ctrl-C stops",
         scene.path.display(),
-        data.full_dims[0],
-        data.full_dims[1],
-        data.full_dims[2],
+        data.held.global[0],
+        data.held.global[1],
+        data.held.global[2],
         comm.size()
     );
     println!("{}", server.url());
@@ -94,6 +112,7 @@ pub fn run(
     let mut root = Root {
         base: scene,
         data,
+        renderer,
         comm,
         compositor: flags.compositor,
     };
@@ -103,8 +122,9 @@ pub fn run(
 }
 
 fn stop_followers(comm: &dyn Comm) {
+    let stop = encode_message(&ToFollowers::Stop);
     for r in 1..comm.size() {
-        comm.send(&[STOP], r);
+        comm.send(&stop, r);
     }
 }
 
@@ -151,66 +171,37 @@ struct Settings {
     curves: TransferFunction,
 }
 
-/// `[FRAME, w, h, az, el, d, slices, shadow, lx, ly, lz, ka, kd, s, r, g, b,
-/// then per curve its point count and the points' x, y]`.
-fn encode(r: &Request) -> Vec<f32> {
-    let v = &r.view;
-    let mut out = vec![
-        FRAME,
-        r.width as f32,
-        r.height as f32,
-        v.azimuth as f32,
-        v.elevation as f32,
-        v.distance as f32,
-        v.slices as f32,
-        v.shadow_res as f32,
-    ];
-    out.extend(v.light.iter().map(|&x| x as f32));
-    out.extend([v.ambient as f32, v.diffuse as f32, v.scattering as f32]);
-    out.extend(v.background.iter().map(|&x| x as f32));
-    for c in &r.curves.curves {
-        out.push(c.points().len() as f32);
-        for &(x, y) in c.points() {
-            out.extend([x as f32, y as f32]);
-        }
-    }
-    out
+fn encode_message(m: &ToFollowers) -> Vec<u8> {
+    serde_json::to_vec(m).expect("JSON of plain values")
 }
 
-fn decode(m: &[f32]) -> Option<Settings> {
-    if m.first() != Some(&FRAME) || m.len() < 17 {
-        return None;
-    }
-    let f = |i: usize| m[i] as f64;
-    let view = View {
-        azimuth: f(3),
-        elevation: f(4),
-        distance: f(5),
-        slices: m[6] as usize,
-        shadow_res: m[7] as usize,
-        light: [f(8), f(9), f(10)],
-        ambient: f(11),
-        diffuse: f(12),
-        scattering: f(13),
-        background: [f(14), f(15), f(16)],
-    };
-    let mut at = 17;
-    let mut curves = Vec::with_capacity(4);
-    for _ in 0..4 {
-        let n = *m.get(at)? as usize;
-        let pts = m.get(at + 1..at + 1 + 2 * n)?;
-        curves.push(Curve::new(pts.chunks(2).map(|p| (p[0] as f64, p[1] as f64)).collect()).ok()?);
-        at += 1 + 2 * n;
-    }
-    let [r, g, b, a]: [Curve; 4] = curves.try_into().ok()?;
-    Some(Settings {
-        width: m[1] as usize,
-        height: m[2] as usize,
-        view,
-        curves: TransferFunction {
-            curves: [r, g, b, a],
-        },
+/// The frame message of a request.
+fn encode(r: &Request) -> Vec<u8> {
+    encode_message(&ToFollowers::Frame {
+        width: r.width,
+        height: r.height,
+        view: r.view.clone(),
+        curves: curves_json(&r.curves),
     })
+}
+
+/// The settings of a frame message; `None` for a stop, or for bytes that
+/// are not a frame message (an error: the ranks run one program).
+fn decode(m: &[u8]) -> Option<Settings> {
+    match serde_json::from_slice(m).ok()? {
+        ToFollowers::Frame {
+            width,
+            height,
+            view,
+            curves,
+        } => Some(Settings {
+            width,
+            height,
+            view,
+            curves: curves_from_json(&curves).ok()?,
+        }),
+        ToFollowers::Stop => None,
+    }
 }
 
 /// The scene of one frame; sets the curves and slice count in `data`.
@@ -240,6 +231,7 @@ fn apply(s: &Settings, base: &Scene, data: &mut RankData) -> Result<Scene> {
 struct Root<'a> {
     base: Scene,
     data: RankData,
+    renderer: CpuRenderer,
     comm: &'a dyn Comm,
     compositor: Compositor,
 }
@@ -253,12 +245,14 @@ impl Backend for Root<'_> {
         for to in 1..self.comm.size() {
             self.comm.send(&msg, to);
         }
-        let (img, st) = ranks::frame(&scene, &self.data, self.comm, self.compositor);
-        let mine = [st.pass1_ms + st.pass2_ms, st.pass3_ms];
-        let all = self
-            .comm
-            .gather(&mine)
-            .unwrap_or_else(|| vec![mine.to_vec()]);
+        let (img, st) = tvr_frame::frame(
+            &scene,
+            &self.data,
+            &self.renderer,
+            self.comm,
+            self.compositor,
+        );
+        let all = all_gather_f64(self.comm, &[st.pass1_ms + st.pass2_ms, st.pass3_ms]);
         let slowest = |i: usize| all.iter().map(|t| t[i]).fold(0.0, f64::max);
         let img = img.ok_or("rank 0 got no image")?;
         Ok(Rendered {
@@ -274,19 +268,21 @@ impl Backend for Root<'_> {
 fn follow(
     base: &Scene,
     data: &mut RankData,
+    renderer: &CpuRenderer,
     comm: &dyn Comm,
     compositor: Compositor,
 ) -> Result<()> {
     loop {
         let msg = comm.recv(0);
-        if msg.first() != Some(&FRAME) {
-            return Ok(());
-        }
-        let s =
-            decode(&msg).ok_or_else(|| FileError::usage("a frame's settings did not decode"))?;
+        let Some(s) = decode(&msg) else {
+            return match serde_json::from_slice(&msg) {
+                Ok(ToFollowers::Stop) => Ok(()),
+                _ => Err(FileError::usage("a frame's settings did not decode")),
+            };
+        };
         let scene = apply(&s, base, data)?;
-        let (_, st) = ranks::frame(&scene, data, comm, compositor);
-        comm.gather(&[st.pass1_ms + st.pass2_ms, st.pass3_ms]);
+        let (_, st) = tvr_frame::frame(&scene, data, renderer, comm, compositor);
+        all_gather_f64(comm, &[st.pass1_ms + st.pass2_ms, st.pass3_ms]);
     }
 }
 
@@ -294,6 +290,7 @@ fn follow(
 mod tests {
     use super::*;
     use tvr_server::Quality;
+    use tvr_transfer::Curve;
 
     fn request() -> Request {
         Request {
@@ -324,12 +321,11 @@ mod tests {
     }
 
     #[test]
-    fn settings_round_trip_through_f32() {
+    fn settings_round_trip_exactly() {
         let r = request();
         let s = decode(&encode(&r)).unwrap();
         assert_eq!((s.width, s.height), (256, 128));
-        // These values are exact in f32.
-        assert_eq!(s.view, r.view.clone().with_light_f32());
+        assert_eq!(s.view, r.view);
         assert_eq!(s.curves, r.curves);
     }
 
@@ -337,17 +333,7 @@ mod tests {
     fn truncated_or_stop_messages_do_not_decode() {
         let m = encode(&request());
         assert!(decode(&m[..m.len() - 1]).is_none());
-        assert!(decode(&[STOP]).is_none());
+        assert!(decode(&encode_message(&ToFollowers::Stop)).is_none());
         assert!(decode(&[]).is_none());
-    }
-
-    trait LightF32 {
-        fn with_light_f32(self) -> Self;
-    }
-    impl LightF32 for View {
-        fn with_light_f32(mut self) -> View {
-            self.light = self.light.map(|x| x as f32 as f64);
-            self
-        }
     }
 }

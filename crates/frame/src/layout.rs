@@ -2,12 +2,10 @@
 //! volume (one rank), a brick of the `objdiv` grid, or a slab of slices of
 //! `halfvecdiv` balanced by work; and the light and eye orders of a frame.
 
-use tvr_render_cpu::Region;
+use crate::bricks::{balanced_ranges, brick_grid, eye_order, light_order, Brick};
+use crate::Region;
 use tvr_scene::Decomposition;
-use tvr_slicing::{
-    balanced_ranges, box_slice_polygon, brick_grid, eye_order, light_order, polygon_area, Brick,
-    Plan,
-};
+use tvr_slicing::{box_slice_polygon, polygon_area, Plan};
 
 /// How the ranks share a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,6 +1,7 @@
-//! How a frame is split over ranks (DESIGN.md, "Distribution"): the brick
-//! grid of `objdiv`, the slabs of slices of `halfvecdiv`, and the orders in
-//! which regions meet the light and the eye.
+//! The geometry of splitting a frame over ranks (`docs/design.md`,
+//! "Distribution"): the brick grid of `objdiv`, the cut of the slices into
+//! balanced slabs for `halfvecdiv`, and the orders in which bricks meet the
+//! light and the eye.
 
 use tvr_scene::DVec3;
 
