@@ -2,7 +2,7 @@
 # The seed's Table 5.1 on this machine: data set, resolution, frames per
 # second at 1, 2 and 3 ranks, with pass-1/2/3 times and bytes sent per frame.
 #
-#   scripts/table51.sh [FRAMES]        (default 10 frames per run)
+#   scripts/perf/table51.sh [FRAMES]        (default 10 frames per run)
 #
 # Each run is `mpirun -np R --bind-to none tvr bench SCENE --frames N --json`
 # (OpenMPI would otherwise bind a lone rank and its threads to one core) at 512 × 512,
@@ -12,7 +12,7 @@
 # male (512×512×1877) are not available here: their sizes are rendered with
 # the project's synthetic volume (synthetic:WxHxD).
 set -euo pipefail
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 tvr=${TVR:-$root/target/release/tvr}
 data=${TVR_DATA:-$root/../shared/data}
 frames=${1:-10}

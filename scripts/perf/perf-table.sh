@@ -7,12 +7,12 @@
 # the sampling ceiling (in cache / from memory), the ceiling itself and
 # the frame rate it bounds (`ceiling_fps`).
 #
-#   scripts/perf-table.sh [FRAMES]      (default 20 frames per scene)
+#   scripts/perf/perf-table.sh [FRAMES]      (default 20 frames per scene)
 #
 # TVR names the binary (default target/release/tvr, built if missing) and
 # TVR_DATA the data folder (default ../shared/data beside the clone).
 set -euo pipefail
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 tvr=${TVR:-$root/target/release/tvr}
 data=${TVR_DATA:-$root/../shared/data}
 frames=${1:-20}

@@ -4,9 +4,9 @@
 # (docs/performance.md, "How to measure"). The count is the same from run
 # to run; it is not a time (a gather counts as one instruction), so a
 # change that saves instructions must still be timed with
-# scripts/bench-compare.sh.
+# scripts/perf/bench-compare.sh.
 #
-#   scripts/instr-count.sh TVR SCENE [FLAGS...]
+#   scripts/perf/instr-count.sh TVR SCENE [FLAGS...]
 #
 # Prints the instructions of the render pass (`render_pass_on_worker`,
 # everything it calls included) and of the eye and light kernels, for the

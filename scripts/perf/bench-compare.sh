@@ -2,7 +2,7 @@
 # Compares two builds of tvr on one scene, for a machine too noisy to trust
 # one run of each (docs/performance.md, "How to measure").
 #
-#   scripts/bench-compare.sh [-r ROUNDS] [-f FRAMES] TVR_A TVR_B SCENE [FLAGS...]
+#   scripts/perf/bench-compare.sh [-r ROUNDS] [-f FRAMES] TVR_A TVR_B SCENE [FLAGS...]
 #
 # Two ways, each printing the median over rounds of B's time over A's, for
 # the frames' median and for their minimum (the minimum frame is the
