@@ -31,27 +31,37 @@ fn track(delta: isize) {
     });
 }
 
+// SAFETY: every method hands the request to `System` unchanged and returns
+// its answer, so `System`'s soundness carries over; the counting only
+// touches const-initialised thread-locals, which never allocate.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc(l);
+        // SAFETY: our caller meets `alloc`'s contract (a non-zero-size
+        // layout), which is all `System.alloc` asks.
+        let p = unsafe { System.alloc(l) };
         if !p.is_null() {
             track(l.size() as isize);
         }
         p
     }
     unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc_zeroed(l);
+        // SAFETY: as for `alloc`: the caller's layout is passed on as given.
+        let p = unsafe { System.alloc_zeroed(l) };
         if !p.is_null() {
             track(l.size() as isize);
         }
         p
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l);
+        // SAFETY: `p` came from this allocator with layout `l` (the caller's
+        // contract), and this allocator got every block from `System`.
+        unsafe { System.dealloc(p, l) };
         track(-(l.size() as isize));
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        let q = System.realloc(p, l, new);
+        // SAFETY: `p` and `l` are a live `System` block as for `dealloc`, and
+        // the caller guarantees `new` is a valid non-zero size for `l`.
+        let q = unsafe { System.realloc(p, l, new) };
         if !q.is_null() {
             track(new as isize - l.size() as isize);
         }
