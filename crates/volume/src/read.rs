@@ -7,14 +7,22 @@
 use crate::{FileError, Result, Volume, VoxelType};
 use std::path::Path;
 
-mod boxed;
-mod common;
+// The format readers.
 mod descriptor;
 mod mhd;
 mod nifti;
 mod nrrd;
 mod raw;
 mod vti;
+
+// What the readers share, one job each.
+mod boxed;
+mod files;
+mod header_text;
+mod inflate;
+mod progress;
+mod sink;
+mod streams;
 
 /// How a volume is read.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -6,9 +6,9 @@
 //!
 //! Memory is the box plus fixed buffers, never the whole volume.
 
-use super::common::{
-    check_drained, open_file, read_full, short, stream_error, ByteSink, Codec, Sink, CHUNK,
-};
+use super::files::open_file;
+use super::sink::{short, ByteSink, Sink};
+use super::streams::{check_drained, read_full, stream_error, Codec, CHUNK};
 use super::ReadOptions;
 use crate::{FileError, Result, Samples, VoxelType};
 use flate2::{Decompress, FlushDecompress, Status};
@@ -374,7 +374,7 @@ pub(crate) fn inflate_stream(
         src.consume(used);
         let n = (d.total_out() - o) as usize;
         if n > sink.remaining() {
-            return Err(super::common::long(path, sink.need(), "more", &sink.what()));
+            return Err(super::sink::long(path, sink.need(), "more", &sink.what()));
         }
         sink.push(&buf[..n]);
         if status == Status::StreamEnd {

@@ -2,9 +2,10 @@
 //! lines, `#` comments, then the data files whose bytes concatenate.
 
 use super::boxed::{read_parts, BoxSink, Part, Region};
-use super::common::{
-    check_len, fill_exact, line_text, lines, need_bytes, open_file, relative_to, Codec, Sink,
-};
+use super::files::{open_file, relative_to};
+use super::header_text::{line_text, lines};
+use super::sink::{check_len, need_bytes, Sink};
+use super::streams::{fill_exact, Codec};
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::fs::File;
@@ -52,7 +53,7 @@ pub(crate) fn header(path: &Path) -> Result<Header> {
 }
 
 fn parse(path: &Path) -> Result<Parsed> {
-    let text = super::common::read_head(path, MAX_DESCRIPTOR + 1)?;
+    let text = super::files::read_head(path, MAX_DESCRIPTOR + 1)?;
     if text.len() > MAX_DESCRIPTOR {
         return Err(FileError::new(
             path,
@@ -116,12 +117,12 @@ fn parse(path: &Path) -> Result<Parsed> {
     let mut dims = [0usize; 3];
     for (axis, d) in dims.iter_mut().enumerate() {
         let f = get(axis).ok_or_else(|| missing(axis))?;
-        *d = super::common::parse_dim(path, f.line, KEYS[axis], &f.value)?;
+        *d = super::header_text::parse_dim(path, f.line, KEYS[axis], &f.value)?;
     }
     let mut extent = [dims[0] as f64, dims[1] as f64, dims[2] as f64];
     for (axis, e) in extent.iter_mut().enumerate() {
         if let Some(f) = get(3 + axis) {
-            *e = super::common::parse_spacing(path, f.line, KEYS[3 + axis], &f.value)?;
+            *e = super::header_text::parse_spacing(path, f.line, KEYS[3 + axis], &f.value)?;
         }
     }
     let vt_field = get(6).ok_or_else(|| missing(6))?;

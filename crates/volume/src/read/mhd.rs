@@ -3,10 +3,11 @@
 //! raw or zlib-compressed (`CompressedData = True`).
 
 use super::boxed::{inflate_stream, read_parts, stream_from, BoxSink, Part, Region};
-use super::common::{
-    check_inflatable, check_len, fill_from, inflate_into, line_text, lines, need_bytes, open_file,
-    parse_dim, parse_spacing, read_head, relative_to, short, three, volume, Codec, Sink, CHUNK,
-};
+use super::files::{open_file, read_head, relative_to};
+use super::header_text::{line_text, lines, parse_dim, parse_spacing, three};
+use super::inflate::{check_inflatable, inflate_into};
+use super::sink::{check_len, need_bytes, short, volume, Sink};
+use super::streams::{fill_from, Codec, CHUNK};
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::collections::HashMap;

@@ -3,9 +3,10 @@
 //! values kept before `scl_slope`/`scl_inter` (DESIGN: stored units).
 
 use super::boxed::{read_parts, stream_from, BoxSink, Part, Region};
-use super::common::{
-    check_inflatable, check_len, fill_from, need_bytes, open_file, skip, volume, Codec, Sink, CHUNK,
-};
+use super::files::open_file;
+use super::inflate::check_inflatable;
+use super::sink::{check_len, need_bytes, volume, Sink};
+use super::streams::{fill_from, skip, Codec, CHUNK};
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::io::{BufReader, Read};

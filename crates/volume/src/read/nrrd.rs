@@ -3,11 +3,11 @@
 //! and `gzip` encodings, any scalar type up to 32 bits, float and double.
 
 use super::boxed::{read_parts, stream_from, BoxSink, Part, Region};
-use super::common::{
-    check_inflatable, check_len, fill_from, line_text, lines, long, need_bytes, open_file,
-    parse_dim, parse_spacing, read_head, relative_to, short, skip, skip_lines, volume, Codec, Sink,
-    CHUNK,
-};
+use super::files::{open_file, read_head, relative_to};
+use super::header_text::{line_text, lines, parse_dim, parse_spacing};
+use super::inflate::check_inflatable;
+use super::sink::{check_len, long, need_bytes, short, volume, Sink};
+use super::streams::{fill_from, skip, skip_lines, Codec, CHUNK};
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::collections::HashMap;

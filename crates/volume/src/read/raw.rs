@@ -3,7 +3,9 @@
 //! after the type, as in the shared data, sets the byte order.
 
 use super::boxed::{read_parts, BoxSink, Part, Region};
-use super::common::{check_len, fill_from, need_bytes, open_file, volume, Codec, Sink, CHUNK};
+use super::files::open_file;
+use super::sink::{check_len, need_bytes, volume, Sink};
+use super::streams::{fill_from, Codec, CHUNK};
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::io::BufReader;

@@ -4,10 +4,10 @@
 //! `vtkZLibDataCompressor` blocks.
 
 use super::boxed::{read_parts, BoxSink, Part, Region};
-use super::common::{
-    check_inflatable, inflate_exact, open_file, read_all, read_full, read_head, short, volume,
-    ByteSink, InflateError, Sink,
-};
+use super::files::{open_file, read_all, read_head};
+use super::inflate::{check_inflatable, inflate_exact, InflateError};
+use super::sink::{short, volume, ByteSink, Sink};
+use super::streams::read_full;
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume, VoxelType};
 use std::io::{Read, Seek, SeekFrom};
