@@ -16,7 +16,7 @@ use super::sink::{volume, ByteSink, Sink};
 use super::streams::read_full;
 use super::{Header, ReadOptions};
 use crate::{FileError, Result, Samples, Volume};
-use array::{ascii, head_of, layout, plan, run, run_box, truncated, Layout};
+use array::{array_layout, ascii, head_of, read_plan, run, run_box, truncated, ArrayLayout};
 use document::{check_start, parse, Encoding, Parsed};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
@@ -50,7 +50,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
         "binary" => {
             let payload = base64::decode(&buf[content..], path)?;
-            let pl = plan(&payload, hs, big, compressed, need, &what, path)?;
+            let pl = read_plan(&payload, hs, big, compressed, need, &what, path)?;
             let mut sink = Sink::new(dims, vt, big, path, opts)?;
             run(pl, &mut sink, path)?;
             sink.finish(path)?
@@ -69,7 +69,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
                     &decoded[..]
                 }
             };
-            let pl = plan(payload, hs, big, compressed, need, &what, path)?;
+            let pl = read_plan(payload, hs, big, compressed, need, &what, path)?;
             let mut sink = Sink::new(dims, vt, big, path, opts)?;
             run(pl, &mut sink, path)?;
             sink.finish(path)?
@@ -167,7 +167,7 @@ pub(crate) fn read_box(
     // Runs a binary payload in memory into the sink.
     let from_memory = |payload: &[u8], sink: &mut BoxSink| -> Result<()> {
         let len = payload.len() as u64;
-        match layout(
+        match array_layout(
             &mut head_of(payload),
             len,
             hs,
@@ -177,8 +177,8 @@ pub(crate) fn read_box(
             &what,
             path,
         )? {
-            Layout::Plain(at) => sink.push(&payload[at as usize..at as usize + need]),
-            Layout::Blocks(blocks, biggest) => {
+            ArrayLayout::Plain(at) => sink.push(&payload[at as usize..at as usize + need]),
+            ArrayLayout::Blocks(blocks, biggest) => {
                 let mut fetch = |s: u64, n: usize, into: &mut Vec<u8>| {
                     into.clear();
                     into.extend_from_slice(&payload[s as usize..s as usize + n]);
@@ -231,10 +231,10 @@ pub(crate) fn read_box(
                     fetch(0, n.min(len as usize), &mut h)?;
                     Ok(h)
                 };
-                let lay = layout(&mut head, len, hs, big, compressed, need, &what, path)?;
+                let lay = array_layout(&mut head, len, hs, big, compressed, need, &what, path)?;
                 sink = BoxSink::new(region, vt, big, path, opts)?;
                 match lay {
-                    Layout::Plain(at) => {
+                    ArrayLayout::Plain(at) => {
                         let part = Part {
                             file: path.to_path_buf(),
                             offset: at_byte + at,
@@ -242,7 +242,7 @@ pub(crate) fn read_box(
                         };
                         read_parts(&[part], &mut sink)?;
                     }
-                    Layout::Blocks(blocks, biggest) => {
+                    ArrayLayout::Blocks(blocks, biggest) => {
                         run_box(&blocks, biggest, &mut fetch, &mut sink, path)?;
                     }
                 }

@@ -23,7 +23,7 @@ fn uint(b: &[u8], hs: usize, big: bool) -> u64 {
 /// Where the bytes of one binary array are in its payload (the decoded
 /// inline data, or the appended data from the array's offset on), once its
 /// header has been checked.
-pub(super) enum Layout {
+pub(super) enum ArrayLayout {
     /// Uncompressed: the data begin at this offset of the payload.
     Plain(u64),
     /// Per zlib block, its compressed bytes `[start, end)` in the payload and
@@ -32,7 +32,7 @@ pub(super) enum Layout {
 }
 
 /// What the bytes of one array are, once their header has been checked.
-pub(super) enum Plan<'a> {
+pub(super) enum ReadPlan<'a> {
     /// Uncompressed: exactly the bytes the dims need.
     Plain(&'a [u8]),
     /// (compressed bytes, uncompressed size) per block.
@@ -47,7 +47,7 @@ pub(super) fn truncated(path: &Path) -> FileError {
 /// Checks a binary array's header against the bytes the dims need, for a
 /// payload of `len` bytes whose first `min(n, len)` bytes `head(n)` gives.
 #[allow(clippy::too_many_arguments)]
-pub(super) fn layout(
+pub(super) fn array_layout(
     head: &mut dyn FnMut(usize) -> Result<Vec<u8>>,
     len: u64,
     hs: usize,
@@ -56,7 +56,7 @@ pub(super) fn layout(
     need: usize,
     what: &str,
     path: &Path,
-) -> Result<Layout> {
+) -> Result<ArrayLayout> {
     let holds = |n: u64| {
         FileError::new(
             path,
@@ -75,7 +75,7 @@ pub(super) fn layout(
         if data < need as u64 {
             return Err(short(path, need, data as usize, what));
         }
-        return Ok(Layout::Plain(hs as u64));
+        return Ok(ArrayLayout::Plain(hs as u64));
     }
     if len < 3 * hs as u64 {
         return Err(truncated(path));
@@ -119,7 +119,7 @@ pub(super) fn layout(
         blocks.push((at, end, usize_b));
         at = end;
     }
-    Ok(Layout::Blocks(blocks, biggest))
+    Ok(ArrayLayout::Blocks(blocks, biggest))
 }
 
 /// The first `min(n, len)` bytes of an in-memory payload.
@@ -128,7 +128,7 @@ pub(super) fn head_of(payload: &[u8]) -> impl FnMut(usize) -> Result<Vec<u8>> + 
 }
 
 /// Checks a binary array's header against the bytes the dims need.
-pub(super) fn plan<'a>(
+pub(super) fn read_plan<'a>(
     payload: &'a [u8],
     hs: usize,
     big: bool,
@@ -136,11 +136,11 @@ pub(super) fn plan<'a>(
     need: usize,
     what: &str,
     path: &Path,
-) -> Result<Plan<'a>> {
+) -> Result<ReadPlan<'a>> {
     let len = payload.len() as u64;
     // Offsets are ≤ the payload's length.
     Ok(
-        match layout(
+        match array_layout(
             &mut head_of(payload),
             len,
             hs,
@@ -150,8 +150,8 @@ pub(super) fn plan<'a>(
             what,
             path,
         )? {
-            Layout::Plain(at) => Plan::Plain(&payload[at as usize..at as usize + need]),
-            Layout::Blocks(blocks, biggest) => Plan::Blocks(
+            ArrayLayout::Plain(at) => ReadPlan::Plain(&payload[at as usize..at as usize + need]),
+            ArrayLayout::Blocks(blocks, biggest) => ReadPlan::Blocks(
                 blocks
                     .into_iter()
                     .map(|(s, e, size)| (&payload[s as usize..e as usize], size))
@@ -192,10 +192,10 @@ fn block_error(path: &Path, b: usize, nb: usize, size: usize, e: InflateError) -
 
 /// Puts an in-memory array's bytes into the sink: plain bytes as they
 /// are, zlib blocks inflated one by one through one scratch buffer.
-pub(super) fn run(plan: Plan<'_>, sink: &mut Sink, path: &Path) -> Result<()> {
-    match plan {
-        Plan::Plain(data) => sink.push(data),
-        Plan::Blocks(blocks, biggest) => {
+pub(super) fn run(to_read: ReadPlan<'_>, sink: &mut Sink, path: &Path) -> Result<()> {
+    match to_read {
+        ReadPlan::Plain(data) => sink.push(data),
+        ReadPlan::Blocks(blocks, biggest) => {
             let mut scratch = scratch(biggest, path)?;
             let nb = blocks.len();
             for (b, (input, size)) in blocks.into_iter().enumerate() {

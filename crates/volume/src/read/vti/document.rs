@@ -1,6 +1,7 @@
 //! What the XML of a `.vti` file says: the VTKFile, ImageData, Piece,
 //! PointData and DataArray tags found and checked, giving the dims,
-//! spacing, voxel type, header layout and where the chosen array's data are.
+//! spacing, voxel type, header integers (size, byte order, compression)
+//! and where the chosen array's data are.
 
 use super::array::truncated;
 use super::xml::{get, line_at, owned, parse_tag, Attrs};
