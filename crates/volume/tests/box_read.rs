@@ -1,5 +1,6 @@
 //! `read_volume_box` against slices of `read_volume`, voxel for voxel, on
-//! every real file in `../shared/data` and every fixture, for boxes of
+//! every real file in the data folder (`TVR_DATA`; a test whose files are
+//! missing says it was skipped), the carried ones and every fixture, for boxes of
 //! every shape; `read_header` against the full read; the box read's errors;
 //! and its peak memory, counted by this binary's allocator per thread.
 
@@ -73,14 +74,6 @@ fn peak_of<T>(f: impl FnOnce() -> T) -> (T, usize) {
 }
 
 // ---------------------------------------------------------------------------
-
-fn data(rel: &str) -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/"
-    ))
-    .join(rel)
-}
 
 fn fixtures() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures"))
@@ -209,8 +202,11 @@ fn check_file(path: &Path) -> usize {
 }
 
 fn check_real(rels: &[&str]) {
-    for rel in rels {
-        let n = check_file(&data(rel));
+    let Some(paths) = tvr_testdata::files(rels) else {
+        return;
+    };
+    for (rel, p) in rels.iter().zip(&paths) {
+        let n = check_file(p);
         assert!(n >= 9, "{rel}");
     }
 }
@@ -445,13 +441,19 @@ fn says(e: &tvr_volume::FileError, file: &Path, what: &str) {
 
 #[test]
 fn boxes_outside_the_dims_or_empty_are_errors_naming_the_file() {
-    for rel in [
-        "tooth/tooth.nrrd",
-        "engine/engine.vti",
-        "fuel/fuel.nii.gz",
-        "seed_format/nucleon/nucleon.volume",
+    let seed = scratch("seed-descriptor");
+    write(&seed, "v.raw", [9u8; 5 * 4 * 3]);
+    let seed = write(
+        &seed,
+        "v.volume",
+        "width=5\nheight=4\ndepth=3\nvoxeltype=unsigned-char\nv.raw\n",
+    );
+    for p in [
+        fixtures().join("nrrd/uint8_raw_le.nrrd"),
+        fixtures().join("vti/int16_appended_raw_zlib_be.vti"),
+        tvr_testdata::carried("fuel/fuel.nii.gz"),
+        seed,
     ] {
-        let p = data(rel);
         let h = read_header(&p).unwrap();
         let d = h.dims;
         says(
@@ -538,7 +540,7 @@ fn short_or_long_data_are_errors_even_past_the_box() {
         "longer than the dims",
     );
     // A truncated .nii.gz (the real fuel file, cut short).
-    let gz = std::fs::read(data("fuel/fuel.nii.gz")).unwrap();
+    let gz = std::fs::read(tvr_testdata::carried("fuel/fuel.nii.gz")).unwrap();
     let p = write(&d, "cut.nii.gz", &gz[..gz.len() - 40]);
     says(&box_err(&p, [0; 3], [1; 3]), &p, "gzip");
     // A zlib MetaImage stream that inflates short.
@@ -553,15 +555,18 @@ fn short_or_long_data_are_errors_even_past_the_box() {
     );
     says(&box_err(&p, [0; 3], [1; 3]), &p, "data ends early");
     // A truncated compressed VTI: its block sizes no longer fit the file.
-    let vti = std::fs::read(data("engine/engine.vti")).unwrap();
-    let p = write(&d, "cut.vti", &vti[..vti.len() - 5000]);
+    let vti = std::fs::read(fixtures().join("vti/int16_appended_raw_zlib_be.vti")).unwrap();
+    let p = write(&d, "cut.vti", &vti[..vti.len() - 60]);
     says(&box_err(&p, [0; 3], [1; 3]), &p, "truncated");
 }
 
 #[test]
 fn a_corrupt_vti_block_inside_the_box_is_an_error() {
+    let Some(engine) = tvr_testdata::file("engine/engine.vti") else {
+        return;
+    };
     let d = scratch("vti-corrupt");
-    let mut vti = std::fs::read(data("engine/engine.vti")).unwrap();
+    let mut vti = std::fs::read(&engine).unwrap();
     // Scramble 1000 bytes near the end: engine.vti's 256 blocks of 32 KiB
     // (half a slice each) put them in the blocks of z ≈ 107..110 (the
     // slices after them are empty and compress to ~50 bytes a block).
@@ -575,12 +580,7 @@ fn a_corrupt_vti_block_inside_the_box_is_an_error() {
     says(&box_err(&p, [10, 20, 108], [11, 21, 109]), &p, "zlib block");
     // Blocks outside the box are neither read nor inflated (documented):
     // a box far from the damage reads, and equals the intact file's.
-    let good = read_volume_box(
-        &data("engine/engine.vti"),
-        [0; 3],
-        [256, 256, 64],
-        &no_progress(),
-    );
+    let good = read_volume_box(&engine, [0; 3], [256, 256, 64], &no_progress());
     let far = read_volume_box(&p, [0; 3], [256, 256, 64], &no_progress()).unwrap();
     assert!(far.volume.samples == good.unwrap().volume.samples);
 }
@@ -591,8 +591,8 @@ fn a_corrupt_vti_block_inside_the_box_is_an_error() {
 /// Reads the box and checks that this thread's peak stayed within the box
 /// plus `slack` bytes, and well under the whole volume.
 #[track_caller]
-fn check_memory(rel: &str, lo: [usize; 3], hi: [usize; 3], slack: usize) {
-    let p = data(rel);
+fn check_memory(p: &Path, lo: [usize; 3], hi: [usize; 3], slack: usize) {
+    let rel = p.display();
     let h = read_header(&p).unwrap();
     let size = h.voxel_type.size();
     let full = h.dims.iter().product::<usize>() * size;
@@ -619,22 +619,16 @@ fn check_memory(rel: &str, lo: [usize; 3], hi: [usize; 3], slack: usize) {
 
 #[test]
 fn a_quarter_z_box_of_the_gzip_visible_human_holds_only_its_box() {
+    let Some(p) =
+        tvr_testdata::file("visible_human_female_ct_head/vhf_head_512x512x234_int16.nrrd")
+    else {
+        return;
+    };
     // 512×512×234 int16 = 122.7 MB whole; the box is a quarter of z. The
     // full read holds the whole 122.7 MB (see the last line).
-    check_memory(
-        "visible_human_female_ct_head/vhf_head_512x512x234_int16.nrrd",
-        [0, 0, 0],
-        [512, 512, 234 / 4],
-        4 << 20,
-    );
+    check_memory(&p, [0, 0, 0], [512, 512, 234 / 4], 4 << 20);
     // And an interior brick with ghosts, far into the stream.
-    check_memory(
-        "visible_human_female_ct_head/vhf_head_512x512x234_int16.nrrd",
-        [255, 0, 116],
-        [512, 257, 176],
-        4 << 20,
-    );
-    let p = data("visible_human_female_ct_head/vhf_head_512x512x234_int16.nrrd");
+    check_memory(&p, [255, 0, 116], [512, 257, 176], 4 << 20);
     let (v, peak) = peak_of(|| read_volume(&p).unwrap());
     assert!(
         peak >= 512 * 512 * 234 * 2,
@@ -645,24 +639,32 @@ fn a_quarter_z_box_of_the_gzip_visible_human_holds_only_its_box() {
 
 #[test]
 fn box_reads_of_other_formats_hold_only_their_box() {
-    check_memory(
+    let Some(p) = tvr_testdata::files(&[
         "seed_format/cthead/cthead.volume",
-        [0, 0, 50],
-        [256, 256, 80],
-        2 << 20,
-    );
-    check_memory(
         "cthead_unc/CThead.nhdr",
-        [0, 192, 0],
-        [256, 256, 113],
-        4 << 20,
-    );
-    check_memory("bonsai/bonsai.vti", [0, 0, 192], [256, 256, 256], 2 << 20);
-    check_memory(
+        "bonsai/bonsai.vti",
         "seg3d_mr_head/MR.nii.gz",
-        [80, 0, 0],
-        [160, 232, 160],
-        4 << 20,
-    );
-    check_memory("tooth/tooth.nrrd", [0, 0, 0], [103, 94, 40], 2 << 20);
+        "tooth/tooth.nrrd",
+    ]) else {
+        return;
+    };
+    check_memory(&p[0], [0, 0, 50], [256, 256, 80], 2 << 20);
+    check_memory(&p[1], [0, 192, 0], [256, 256, 113], 4 << 20);
+    check_memory(&p[2], [0, 0, 192], [256, 256, 256], 2 << 20);
+    check_memory(&p[3], [80, 0, 0], [160, 232, 160], 4 << 20);
+    check_memory(&p[4], [0, 0, 0], [103, 94, 40], 2 << 20);
+}
+
+/// The two real files the repository carries, whatever the data folder
+/// holds.
+#[test]
+fn the_carried_files() {
+    for rel in [
+        "headsq_quarter/headsq_quarter.nhdr",
+        "headsq_quarter/headsq_quarter_64x64x93_uint16_le.raw",
+        "fuel/fuel.nii.gz",
+    ] {
+        let n = check_file(&tvr_testdata::carried(rel));
+        assert!(n >= 9, "{rel}");
+    }
 }
