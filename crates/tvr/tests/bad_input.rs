@@ -7,7 +7,11 @@
 //! temporary file left in the case's folder.
 //!
 //! Every case builds its input in a fresh folder under the system temp
-//! folder, from small copies of `shared/data/seed_format/nucleon`.
+//! folder: a scene laid out as the seed's nucleon
+//! (`seed_format/nucleon`: the same config, descriptor and curve files,
+//! line for line) over 41³ big-endian floats this test writes, and the
+//! fuel the repository carries (`data/fuel`) for gzip streams; no data
+//! folder is needed.
 
 use std::collections::BTreeMap;
 use std::ffi::OsString;
@@ -20,10 +24,73 @@ use std::time::{Duration, Instant};
 /// How long one run of `tvr` may take before the test kills it and fails.
 const TIMEOUT: Duration = Duration::from_secs(20);
 
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel)
+/// The gzip-compressed NIfTI file the repository carries.
+fn fuel() -> PathBuf {
+    tvr_testdata::carried("fuel/fuel.nii.gz")
+}
+
+/// 41³ voxels of a smooth blob, 0 ..= 249 (the range of the seed's
+/// nucleon), x fastest.
+fn blob_u8() -> Vec<u8> {
+    let n = 41usize;
+    let mut v = Vec::with_capacity(n * n * n);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let c = |i: usize| (i as f64 - 20.0) / 20.0;
+                let r2 = c(i).powi(2) + 2.0 * c(j).powi(2) + 3.0 * c(k).powi(2);
+                v.push((249.0 * (1.0 - r2).max(0.0)).round() as u8);
+            }
+        }
+    }
+    v
+}
+
+/// The seed nucleon's files, as text, with this test's voxels: the
+/// descriptor's line 4 is `width=41`, line 14 `voxeltype=float-msb` and
+/// line 17 names `nucleon.raw.0` (41³ big-endian floats, `value · 0.5 −
+/// 20` of [`blob_u8`], as the seed's copy stores its voxels).
+fn write_nucleon(dir: &Path) {
+    let files: [(&str, &str); 6] = [
+        (
+            "nucleon.cfg",
+            "nucleon.volume\nNucleonRed.curve\nNucleonGreen.curve\nNucleonBlue.curve\n\
+             NucleonAlpha.curve\n128\n256\nnot flipped\nobjdiv\n",
+        ),
+        (
+            "nucleon.volume",
+            "# 41^3 as big-endian float (value*0.5-20), written by the test\n\n\
+             # Resolution\nwidth=41\nheight=41\ndepth=41\n\n\
+             # Physical size\nsizex=1\nsizey=1\nsizez=1\n\n\
+             # Voxel type\nvoxeltype=float-msb\n\n\
+             # Data files\nnucleon.raw.0\n",
+        ),
+        (
+            "NucleonRed.curve",
+            "# Red transfer curve: one control point \"density value\" per line\n0.0000 0.3000\n1.0000 1.0000\n",
+        ),
+        (
+            "NucleonGreen.curve",
+            "# Green transfer curve: one control point \"density value\" per line\n0.0000 0.6000\n1.0000 0.7000\n",
+        ),
+        (
+            "NucleonBlue.curve",
+            "# Blue transfer curve: one control point \"density value\" per line\n0.0000 1.0000\n1.0000 0.2000\n",
+        ),
+        (
+            "NucleonAlpha.curve",
+            "# Alpha transfer curve: one control point \"density value\" per line\n\
+             0.0000 0.0000\n0.2000 0.0000\n0.6000 0.3000\n1.0000 0.8000\n",
+        ),
+    ];
+    for (name, text) in files {
+        write(&dir.join(name), text);
+    }
+    let floats: Vec<u8> = blob_u8()
+        .into_iter()
+        .flat_map(|u| (f32::from(u) * 0.5 - 20.0).to_be_bytes())
+        .collect();
+    write(&dir.join("nucleon.raw.0"), floats);
 }
 
 /// A fresh, empty folder for one case.
@@ -41,20 +108,11 @@ fn case_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// A case folder holding a writable copy of the nucleon seed files; returns
+/// A case folder holding the nucleon scene ([`write_nucleon`]); returns
 /// the folder and its `nucleon.cfg` (which names the others relatively).
 fn nucleon(name: &str) -> (PathBuf, PathBuf) {
     let dir = case_dir(name);
-    let src = data("seed_format/nucleon");
-    for e in std::fs::read_dir(&src).unwrap() {
-        let e = e.unwrap();
-        let to = dir.join(e.file_name());
-        std::fs::copy(e.path(), &to).unwrap();
-        let mut perm = std::fs::metadata(&to).unwrap().permissions();
-        #[allow(clippy::permissions_set_readonly_false)]
-        perm.set_readonly(false);
-        std::fs::set_permissions(&to, perm).unwrap();
-    }
+    write_nucleon(&dir);
     let cfg = dir.join("nucleon.cfg");
     (dir, cfg)
 }
@@ -244,6 +302,42 @@ fn control_valid_nucleon_renders() {
     // Exactly the PNG is new: no temporary file is left beside it.
     before.insert(out, png.len() as u64);
     assert_eq!(listing(&dir), before);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The scene the cases edit has the seed nucleon's files line for line
+/// (but the descriptor's comment on line 1), so the line numbers the cases
+/// expect are the seed's.
+#[test]
+fn control_the_written_nucleon_has_the_seed_files_lines() {
+    let Some(seed) = tvr_testdata::file("seed_format/nucleon") else {
+        return;
+    };
+    let (dir, _) = nucleon("seed-lines");
+    let text =
+        |p: PathBuf| std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    for name in [
+        "nucleon.cfg",
+        "NucleonRed.curve",
+        "NucleonGreen.curve",
+        "NucleonBlue.curve",
+        "NucleonAlpha.curve",
+    ] {
+        assert_eq!(text(dir.join(name)), text(seed.join(name)), "{name}");
+    }
+    let (ours, theirs) = (
+        text(dir.join("nucleon.volume")),
+        text(seed.join("nucleon.volume")),
+    );
+    assert_eq!(
+        ours.lines().skip(1).collect::<Vec<_>>(),
+        theirs.lines().skip(1).collect::<Vec<_>>()
+    );
+    let len = |p: PathBuf| std::fs::metadata(p).unwrap().len();
+    assert_eq!(
+        len(dir.join("nucleon.raw.0")),
+        len(seed.join("nucleon.raw.0"))
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -470,8 +564,13 @@ fn data_shorter_than_dims_nrrd() {
     let dir = case_dir("short-nrrd");
     let nrrd = dir.join("nucleon.nrrd");
     let raw = dir.join("nucleon.raw");
-    std::fs::copy(data("nucleon/nucleon.nrrd"), &nrrd).unwrap();
-    let bytes = std::fs::read(data("nucleon/nucleon.raw")).unwrap();
+    // The header of the data folder's `nucleon/nucleon.nrrd`.
+    write(
+        &nrrd,
+        "NRRD0001\ncontent: nucleon\ndimension: 3\ntype: uchar\nsizes: 41 41 41\n\
+         spacings: 1 1 1\ndatafile: ./nucleon.raw\nencoding: raw\n",
+    );
+    let bytes = blob_u8();
     write(&raw, &bytes[..bytes.len() - 1000]);
     // The header says `datafile: ./nucleon.raw`; the message may keep the `./`.
     render_fails(&dir, &nrrd, &[], &[p(&dir), "nucleon.raw: ".into()]);
@@ -621,18 +720,18 @@ fn half(src: &Path) -> Vec<u8> {
 fn gzip_truncated_nifti() {
     let dir = case_dir("gz-nifti");
     let nii = dir.join("fuel.nii.gz");
-    write(&nii, half(&data("fuel/fuel.nii.gz")));
+    write(&nii, half(&fuel()));
     render_fails(&dir, &nii, &[], &[p(&nii)]);
     // Also as the config's volume.
     let (dir, cfg) = nucleon("gz-nifti-cfg");
     let nii = dir.join("fuel.nii.gz");
-    write(&nii, half(&data("fuel/fuel.nii.gz")));
+    write(&nii, half(&fuel()));
     set_line(&cfg, 1, "fuel.nii.gz");
     render_fails(&dir, &cfg, &[], &[p(&nii)]);
     // And to `info`.
     let dir = case_dir("gz-nifti-info");
     let nii = dir.join("fuel.nii.gz");
-    write(&nii, half(&data("fuel/fuel.nii.gz")));
+    write(&nii, half(&fuel()));
     let mut a = args(&["info"]);
     a.push(nii.clone().into());
     fails(&dir, &a, &[p(&nii)]);
@@ -645,22 +744,37 @@ fn gzip_truncated_nrrd_attached() {
     let nrrd = dir.join("fuel.nrrd");
     let mut bytes =
         b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 64 33 32\nencoding: gzip\n\n".to_vec();
-    bytes.extend(half(&data("fuel/fuel.nii.gz")));
+    bytes.extend(half(&fuel()));
     write(&nrrd, bytes);
     render_fails(&dir, &nrrd, &[], &[p(&nrrd)]);
 }
 
 #[test]
 fn gzip_truncated_nhdr_detached() {
+    // The fuel's gzip stream as a detached header's data file: whole, its
+    // voxels follow the 352-byte NIfTI header inside the stream; half of
+    // it ends early.
     let dir = case_dir("gz-nhdr");
-    let nhdr = dir.join("CThead.nhdr");
-    let gz = dir.join("CThead_256x256x113_int16_be.raw.gz");
-    std::fs::copy(data("cthead_unc/CThead.nhdr"), &nhdr).unwrap();
-    write(
-        &gz,
-        half(&data("cthead_unc/CThead_256x256x113_int16_be.raw.gz")),
-    );
+    let nhdr = dir.join("fuel.nhdr");
+    let gz = dir.join("fuel_64x33x32_uint8.raw.gz");
+    let header = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 64 33 32\nencoding: gzip\n\
+                  byte skip: 352\ndata file: fuel_64x33x32_uint8.raw.gz\n";
+    write(&nhdr, header);
+    write(&gz, half(&fuel()));
     render_fails(&dir, &nhdr, &[], &[p(&gz)]);
+    // The control: the whole stream renders.
+    let dir = case_dir("gz-nhdr-whole");
+    let nhdr = dir.join("fuel.nhdr");
+    write(&nhdr, header);
+    std::fs::copy(fuel(), dir.join("fuel_64x33x32_uint8.raw.gz")).unwrap();
+    let mut a = args(&["render"]);
+    a.push(nhdr.into());
+    a.extend(args(&["-o"]));
+    a.push(dir.join("out.png").into());
+    a.extend(args(&["--width", "32", "--height", "32"]));
+    let r = tvr(&dir, &a);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.what, r.stderr);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 // ---------------------------------------------------------------------------

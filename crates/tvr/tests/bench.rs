@@ -113,17 +113,42 @@ fn bench_quotes_the_renderer_against_the_ceiling() {
     assert!(num("fps") < bound, "{json}");
 }
 
+/// A seed descriptor over 24×20×16 big-endian floats (a smooth blob, as
+/// the seed's float nucleon stores its voxels), written for this test.
+fn float_msb_scene() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("tvr-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (nx, ny, nz) = (24usize, 20usize, 16usize);
+    let mut bytes = Vec::with_capacity(4 * nx * ny * nz);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let u = |n: usize, i: usize| (i as f32 + 0.5) / n as f32 - 0.5;
+                let r2 = u(nx, i).powi(2) + u(ny, j).powi(2) + u(nz, k).powi(2);
+                bytes.extend((100.0 * (1.0 - 4.0 * r2).max(0.0) - 20.0).to_be_bytes());
+            }
+        }
+    }
+    std::fs::write(dir.join("blob.raw"), bytes).unwrap();
+    let volume = dir.join("blob.volume");
+    std::fs::write(
+        &volume,
+        format!("width={nx}\nheight={ny}\ndepth={nz}\nsizex=1\nsizey=1\nsizez=1\nvoxeltype=float-msb\nblob.raw\n"),
+    )
+    .unwrap();
+    volume
+}
+
 /// The ceiling samples the voxel type the scene's bricked copy holds: 8-bit
-/// data as `u16` numerators, the seed's float nucleon as `f32`. (Quoted
+/// data as `u16` numerators, big-endian floats (the seed's float nucleon's
+/// type) as `f32`. (Quoted
 /// against the 16-bit ceiling, a float scene would look slower than it is
 /// beside its own sampler.)
 #[test]
 fn the_ceiling_reads_the_voxels_the_passes_read() {
-    let nucleon = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/seed_format/nucleon/nucleon.cfg");
     let cases = [
         ("synthetic:40x36x32".to_string(), "u16"),
-        (nucleon.display().to_string(), "f32"),
+        (float_msb_scene().display().to_string(), "f32"),
     ];
     for (scene, want) in cases {
         let json = bench_scene_json(&scene, "2", &["--ceiling"]);

@@ -11,12 +11,6 @@ fn tvr() -> &'static str {
     env!("CARGO_BIN_EXE_tvr")
 }
 
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel)
-}
-
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tvr-dist-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -139,9 +133,12 @@ fn check_scene(name: &str, scene: &Path, view: &[&str], ranks: &[usize], composi
 #[test]
 fn seed_nucleon_on_1_to_4_ranks_with_every_compositor() {
     // Big-endian floats: the normalisation range is all-reduced over bricks.
+    let Some(cfg) = tvr_testdata::file("seed_format/nucleon/nucleon.cfg") else {
+        return;
+    };
     check_scene(
         "nucleon",
-        &data("seed_format/nucleon/nucleon.cfg"),
+        &cfg,
         &["--azimuth", "30", "--elevation", "20"],
         &[1, 2, 3, 4],
         &["direct", "radixk", "reduce"],
@@ -150,9 +147,12 @@ fn seed_nucleon_on_1_to_4_ranks_with_every_compositor() {
 
 #[test]
 fn seed_cthead_flipped_on_2_to_4_ranks() {
+    let Some(cfg) = tvr_testdata::file("seed_format/cthead/cthead.cfg") else {
+        return;
+    };
     check_scene(
         "cthead",
-        &data("seed_format/cthead/cthead.cfg"),
+        &cfg,
         &["--azimuth", "200", "--elevation", "-60", "--slices", "120"],
         &[2, 3, 4],
         &["direct", "radixk"],
@@ -425,10 +425,13 @@ fn a_rank_with_a_short_brick_file_ends_the_job_naming_rank_and_file() {
 
 #[test]
 fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
+    let Some(cfg) = tvr_testdata::file("visible_human_female_ct_head/vhf.cfg") else {
+        return;
+    };
     let peak = |n: usize| -> Vec<f64> {
         let o = mpirun(n)
             .arg("bench")
-            .arg(data("visible_human_female_ct_head/vhf.cfg"))
+            .arg(&cfg)
             .args([
                 "--frames",
                 "1",

@@ -1,16 +1,12 @@
 //! Every real data set renders to a picture of the object whose volumetric
 //! shadows matter: against the same render without shadows
 //! (`--ambient 1 --diffuse 0`), mean brightness differs by ≥ 5 % and ≥ 10 %
-//! of the covered pixels differ by more than 0.05.
+//! of the covered pixels differ by more than 0.05. The data sets come from
+//! the data folder (`TVR_DATA`); without it the two the repository carries
+//! still run and the others say they were skipped (`tvr_testdata`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel)
-}
 
 /// Reads a `.npy` of `<f4`, H × W × 4, as written by `tvr render`.
 fn read_npy(path: &Path) -> (usize, usize, Vec<f32>) {
@@ -87,10 +83,20 @@ fn shadow_effect(scene: &Path, tag: &str) -> (f64, f64, f64) {
     )
 }
 
-fn check(rel: &str) {
-    let scene = data(rel);
+/// [`check_scene`] on each of `rels`, or on none (one skip line) when the
+/// data folder lacks any of them.
+fn check(rels: &[&str]) {
+    let Some(scenes) = tvr_testdata::files(rels) else {
+        return;
+    };
+    for (rel, scene) in rels.iter().zip(&scenes) {
+        check_scene(rel, scene);
+    }
+}
+
+fn check_scene(rel: &str, scene: &Path) {
     let tag = rel.replace('/', "_");
-    let (db, changed, covered) = shadow_effect(&scene, &tag);
+    let (db, changed, covered) = shadow_effect(scene, &tag);
     eprintln!(
         "{rel}: covered {:.1} % of pixels, brightness differs by {:.1} %, {:.1} % of covered pixels by > 0.05",
         100.0 * covered,
@@ -116,44 +122,44 @@ fn check(rel: &str) {
 
 #[test]
 fn seed_configs_have_shadows_that_matter() {
-    for c in [
+    check(&[
         "seed_format/cthead/cthead.cfg",
         "seed_format/engine/engine.cfg",
         "seed_format/nucleon/nucleon.cfg",
         "visible_human_female_ct_head/vhf.cfg",
-    ] {
-        check(c);
-    }
+    ]);
 }
 
 #[test]
 fn nrrd_files_have_shadows_that_matter() {
-    for c in [
+    check(&[
         "cthead_unc/CThead.nhdr",
-        "headsq_quarter/headsq_quarter.nhdr",
         "nucleon/nucleon.nrrd",
         "tooth/tooth.nrrd",
         "visible_human_female_ct_head/vhf_head_512x512x234_int16.nrrd",
-    ] {
-        check(c);
-    }
+    ]);
 }
 
 #[test]
 fn vti_files_have_shadows_that_matter() {
-    for c in [
+    check(&[
         "engine/engine.vti",
         "bonsai/bonsai.vti",
         "aneurism/aneurism.vti",
         "lidc2_chest_ct/LIDC2.vti",
-    ] {
-        check(c);
-    }
+    ]);
 }
 
 #[test]
 fn nifti_files_have_shadows_that_matter() {
-    for c in ["seg3d_mr_head/MR.nii.gz", "fuel/fuel.nii.gz"] {
-        check(c);
+    check(&["seg3d_mr_head/MR.nii.gz"]);
+}
+
+/// The NRRD and the NIfTI file the repository carries: without the data
+/// folder too.
+#[test]
+fn carried_files_have_shadows_that_matter() {
+    for rel in ["headsq_quarter/headsq_quarter.nhdr", "fuel/fuel.nii.gz"] {
+        check_scene(rel, &tvr_testdata::carried(rel));
     }
 }
