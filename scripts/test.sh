@@ -1,21 +1,35 @@
 #!/usr/bin/env bash
 # Runs every test of translucentvr: the Cargo workspace (unit tests, readers
-# on the real data in ../shared/data, the renderer against its reference,
-# the command line, distributed frames under mpirun), the browser viewer in
-# headless Chromium (tests-web/run.sh) and the launcher on a real one-node
-# SLURM cluster started on this host (as root). Ends with one line
+# on the real data sets, the renderer against its reference, the command
+# line, distributed frames under mpirun), the browser viewer in headless
+# Chromium (tests-web/run.sh) and the launcher on a real one-node SLURM
+# cluster started on this host (as root). Ends with one line
 # `tests: N passed, N failed`.
+#
+# The data sets come from TVR_DATA (default ../shared/data beside the
+# checkout). Without that folder the core tests still run, on generated
+# volumes and the two small ones the repository carries (data/), and each
+# test that needs a missing data set says so in one line; those lines are
+# listed again at the end. Under CI=true a missing data folder is a failure.
 set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 "$root/scripts/setup.sh" || { echo "tests: 0 passed, 1 failed"; exit 1; }
 [ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
-if [ ! -d "$root/../shared/data" ]; then
-    echo "test: ../shared/data is missing; the tests read the real data sets there" >&2
-    echo "tests: 0 passed, 1 failed"
-    exit 1
+export TVR_DATA=${TVR_DATA:-$root/../shared/data}
+case "$TVR_DATA" in /*) ;; *) TVR_DATA=$root/$TVR_DATA ;; esac
+if [ ! -d "$TVR_DATA" ]; then
+    if [ "${CI:-}" = true ]; then
+        echo "test: the data folder $TVR_DATA is missing (TVR_DATA); under CI=true every data set must be there" >&2
+        echo "tests: 0 passed, 1 failed"
+        exit 1
+    fi
+    echo "test: no data folder $TVR_DATA (TVR_DATA): the tests that need its data sets are skipped, each saying so" >&2
 fi
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+# Every skipped test appends one line here (tvr-testdata, tests-web, tests-slurm).
+TVR_SKIPPED=$(mktemp)
+export TVR_SKIPPED
 
 log=$(mktemp)
 cargo test --release --workspace 2>&1 | tee "$log"
@@ -48,5 +62,10 @@ else
     echo "test: not root, so the SLURM cluster tests (tests-slurm/run.sh) were not run" >&2
 fi
 rm -f "$log"
+if [ -s "$TVR_SKIPPED" ]; then
+    echo "test: skipped for missing data ($(wc -l <"$TVR_SKIPPED") tests):"
+    sort "$TVR_SKIPPED" | sed 's/^/  /'
+fi
+rm -f "$TVR_SKIPPED"
 echo "tests: $passed passed, $failed failed"
 [ "$cargo_status" -eq 0 ] && [ "$suite_status" -eq 0 ]

@@ -23,10 +23,12 @@
 #     launcher exit non-zero, without a hang;
 #   - usage errors exit non-zero with the usage on stderr.
 #
-# CONFIG defaults to ../shared/data/seed_format/nucleon/nucleon.cfg beside the
-# checkout. TVR defaults to this checkout's target/release/tvr (build it
-# first: cargo build --release); it is copied into the work folder so that a
-# rebuild during the run cannot mix two binaries.
+# CONFIG defaults to seed_format/nucleon/nucleon.cfg of TVR_DATA (default
+# ../shared/data beside the checkout), else to the carried
+# data/headsq_quarter/headsq_quarter.nhdr. TVR defaults to this checkout's
+# target/release/tvr (build it first: cargo build --release); it is copied
+# into the work folder so that a rebuild during the run cannot mix two
+# binaries.
 # TVR_SLURM_FAKE=1 (or TVR=.../fake-tvr.sh) tests the launcher with the
 # stand-in fake-tvr.sh instead (it reports its rank and writes the output on
 # rank 0; no pictures are compared and no rank is killed).
@@ -70,10 +72,18 @@ else
         exit 1
     fi
     if [ $# -ge 1 ]; then config=$1
-    else config=$root/../shared/data/seed_format/nucleon/nucleon.cfg; fi
+    else
+        config=${TVR_DATA:-$root/../shared/data}/seed_format/nucleon/nucleon.cfg
+        # Without the data folder: the VTK quarter head the repository
+        # carries (data/headsq_quarter); under CI=true the nucleon must be there.
+        if [ ! -f "$config" ] && [ "${CI:-}" != true ]; then
+            echo "run.sh: no $config (TVR_DATA): the launcher is tested on the carried data/headsq_quarter" >&2
+            config=$root/data/headsq_quarter/headsq_quarter.nhdr
+        fi
+    fi
     case "$config" in
         synthetic:*) ;;
-        *) [ -f "$config" ] || { echo "run.sh: config '$config' does not exist (the real data sets belong in ../shared/data beside the checkout)" >&2; echo "0 passed, 1 failed"; exit 1; }
+        *) [ -f "$config" ] || { echo "run.sh: config '$config' does not exist (the real data sets are in TVR_DATA, default ../shared/data beside the checkout)" >&2; echo "0 passed, 1 failed"; exit 1; }
            config=$(cd "$(dirname "$config")" && pwd)/$(basename "$config") ;;
     esac
 fi

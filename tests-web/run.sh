@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Browser tests of the viewer: builds `tvr`, starts a real `tvr serve` on a
-# copy of the seed's nucleon (so P can write its curve files), runs the
-# Playwright tests in headless Chromium, keeps screenshots in
+# copy of the seed's nucleon from TVR_DATA, or without it on the carried
+# fuel in the nucleon's scene files (a copy, so P can write its curve
+# files), runs the Playwright tests in headless Chromium, keeps screenshots in
 # tests-web/out/<pass>/screenshots/, stops the server and ends with
 # `N passed, N failed` (non-zero exit on any failure). Two passes: one
 # process, then (where mpirun exists; TVR_WEB_MPI=0 skips it) two ranks
@@ -32,7 +33,29 @@ if [ ! -d "$HERE/node_modules/playwright-core" ]; then
   command -v npm >/dev/null 2>&1 || fail "npm is missing (apt-get install nodejs npm)"
   (cd "$HERE" && npm ci --no-audit --no-fund --loglevel=error) >&2 || fail "npm ci failed"
 fi
-[ -f "$NUCLEON/nucleon.cfg" ] || fail "no $NUCLEON/nucleon.cfg (set TVR_DATA)"
+# Without the data folder, the same scene files over the fuel the
+# repository carries (data/fuel): the seed nucleon's config and curves, its
+# volume line naming fuel.nii.gz. Under CI=true the nucleon must be there.
+SCENE=nucleon
+if [ ! -f "$NUCLEON/nucleon.cfg" ]; then
+  [ "${CI:-}" = true ] && fail "no $NUCLEON/nucleon.cfg (TVR_DATA); under CI=true the data sets must be there"
+  SCENE=fuel
+  echo "tests-web: no $NUCLEON/nucleon.cfg (TVR_DATA): the viewer is tested on the carried fuel in the nucleon's scene files" >&2
+fi
+# copy_scene DIR: the scene served, in a folder of its own (P writes curves).
+copy_scene() {
+  if [ "$SCENE" = nucleon ]; then
+    cp "$NUCLEON"/* "$1"/ && chmod -R u+w "$1"
+    return
+  fi
+  cp "$ROOT/data/fuel/fuel.nii.gz" "$1"/ || return 1
+  printf 'fuel.nii.gz\nNucleonRed.curve\nNucleonGreen.curve\nNucleonBlue.curve\nNucleonAlpha.curve\n128\n256\nnot flipped\nobjdiv\n' >"$1/nucleon.cfg"
+  local c='# %s transfer curve: one control point "density value" per line\n'
+  printf "$c"'0.0000 0.3000\n1.0000 1.0000\n' Red >"$1/NucleonRed.curve"
+  printf "$c"'0.0000 0.6000\n1.0000 0.7000\n' Green >"$1/NucleonGreen.curve"
+  printf "$c"'0.0000 1.0000\n1.0000 0.2000\n' Blue >"$1/NucleonBlue.curve"
+  printf "$c"'0.0000 0.0000\n0.2000 0.0000\n0.6000 0.3000\n1.0000 0.8000\n' Alpha >"$1/NucleonAlpha.curve"
+}
 (cd "$ROOT" && cargo build --release -p tvr) >&2 || fail "cargo build --release -p tvr failed"
 TVR=$ROOT/target/release/tvr
 
@@ -63,7 +86,7 @@ pass() {
   WORKS+=("$work")
   out=$OUT/$name
   mkdir -p "$out/screenshots"
-  cp "$NUCLEON"/* "$work"/ && chmod -R u+w "$work" || { no "$name: could not copy the nucleon scene"; return; }
+  copy_scene "$work" || { no "$name: could not write the $SCENE scene"; return; }
   "$@" "$TVR" serve "$work/nucleon.cfg" --port 0 >"$out/server.stdout" 2>"$out/server.stderr" &
   SERVER_PID=$!
   url=
