@@ -1,4 +1,4 @@
-//! The scalar reference renderer: DESIGN.md's optical model written out
+//! The scalar reference renderer: docs/design.md's optical model written out
 //! literally in double precision, one loop per slice over every pixel and
 //! every light texel, no clipping, no threads. Slow by design; the tests
 //! hold the production passes to it.

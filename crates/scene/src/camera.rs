@@ -1,4 +1,4 @@
-//! The orbit camera and the pixel rays (DESIGN.md, "Camera and light").
+//! The orbit camera and the pixel rays (docs/design.md, "Camera and light").
 
 use glam::DVec3;
 use tvr_error::{FileError, Result};

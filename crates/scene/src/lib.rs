@@ -1,6 +1,6 @@
 //! Scenes for translucentvr: the camera, the light and the render settings,
 //! read from the seed's 9-line config, a TOML scene file or a bare volume
-//! path, with command-line overrides, in DESIGN.md's world-space
+//! path, with command-line overrides, in docs/design.md's world-space
 //! conventions. Loading a scene yields the densities and the transfer
 //! function the renderers take.
 
@@ -147,7 +147,7 @@ pub struct Scene {
     pub volume: PathBuf,
     /// Mirror the volume along z.
     pub flipped: bool,
-    /// Normalisation range in stored units; `None`: DESIGN's default.
+    /// Normalisation range in stored units; `None`: docs/design.md's default.
     pub range: Option<(f64, f64)>,
     /// The transfer curves.
     pub transfer: TransferSource,

@@ -6,7 +6,7 @@ use crate::{Decomposition, Scene, TransferSource};
 use std::path::{Path, PathBuf};
 use tvr_error::{FileError, Result};
 
-/// Parses the text of a seed config at `path` into a scene with DESIGN's
+/// Parses the text of a seed config at `path` into a scene with docs/design.md's
 /// defaults for everything the config does not say.
 pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     let dir = path.parent().unwrap_or(Path::new(""));

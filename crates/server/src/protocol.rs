@@ -16,7 +16,7 @@ pub const MAX_SLICES: usize = 8192;
 pub const SHADOW_RES_RANGE: (usize, usize) = (16, 4096);
 /// Camera distances the page may ask for.
 pub const DISTANCE_RANGE: (f64, f64) = (0.05, 50.0);
-/// The highest elevation, degrees (DESIGN: the viewer stops at ±89.9°).
+/// The highest elevation, degrees (docs/design.md: the viewer stops at ±89.9°).
 pub const MAX_ELEVATION: f64 = 89.9;
 
 /// What the page controls: the camera orbit, the light relative to the

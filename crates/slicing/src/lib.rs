@@ -1,5 +1,5 @@
 //! The half-angle slicing plan of one frame (Kniss et al. 2002, as fixed by
-//! DESIGN.md): the half vector and the eye's compositing order, the global
+//! docs/design.md): the half vector and the eye's compositing order, the global
 //! slice planes every rank shares, and the light buffer's frame. Everything
 //! here is decided in double precision from normalised vectors, so every
 //! renderer and every rank slices alike.

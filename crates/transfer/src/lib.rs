@@ -5,7 +5,7 @@
 //! A curve is piecewise linear in density, constant beyond its first and last
 //! control point; it is evaluated exactly at the interpolated density
 //! (post-classification). The A curve is the opacity of one sample taken at a
-//! spacing of one voxel (DESIGN.md, optical model).
+//! spacing of one voxel (docs/design.md, optical model).
 
 use std::path::Path;
 pub use tvr_error::{FileError, Result};

@@ -1,5 +1,5 @@
 //! Bad input, end to end: the real `tvr` binary on broken configs, volumes,
-//! curves and flags. DESIGN.md's quality bar, checked for every case: a
+//! curves and flags. docs/design.md's quality bar, checked for every case: a
 //! non-zero exit (not a signal, no panic), exactly one error message on
 //! stderr naming the offending file (and `:LINE:` for a line of a text
 //! file; the flag, for a command-line error), a prompt finish (the child is
@@ -217,7 +217,7 @@ fn args<S: Into<OsString> + Clone>(a: &[S]) -> Vec<OsString> {
     a.iter().cloned().map(Into::into).collect()
 }
 
-/// Runs `tvr args` in `dir` and checks DESIGN's bar for bad input: a
+/// Runs `tvr args` in `dir` and checks docs/design.md's bar for bad input: a
 /// non-zero exit that is no crash, one error line on stderr holding every
 /// string of `names`, nothing on stdout, and `dir` (which holds the input
 /// and the `-o` target) exactly as it was before. Removes `dir` when all

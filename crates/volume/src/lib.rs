@@ -1,7 +1,7 @@
 //! Voxel grids for translucentvr: the readers of every volume format we take
 //! (the seed's descriptor, NRRD, MetaImage, VTK image data, NIfTI-1, raw with
 //! dims in the name), the stored values kept as read, their statistics and
-//! histogram, and the normalisation to densities in `[0, 1]` that DESIGN.md
+//! histogram, and the normalisation to densities in `[0, 1]` that docs/design.md
 //! fixes: `d = clamp((v − lo)/(hi − lo), 0, 1)`.
 //!
 //! For distributed runs, [`read_header`] gives the dims without the data,
@@ -313,7 +313,7 @@ impl Volume {
         });
     }
 
-    /// Physical size `s`, scaled so that `max(s) = 1` (DESIGN: the box is
+    /// Physical size `s`, scaled so that `max(s) = 1` (docs/design.md: the box is
     /// `[−s/2, s/2]`).
     pub fn normalised_size(&self) -> [f64; 3] {
         let m = self.extent.iter().cloned().fold(0.0f64, f64::max);

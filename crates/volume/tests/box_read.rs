@@ -113,7 +113,7 @@ fn boxes(d: [usize; 3]) -> Vec<(&'static str, [usize; 3], [usize; 3])> {
     let third = |n: usize| (n / 3).max(1);
     let upto = |a: usize, b: usize| b.max(a + 1);
     let [nx, ny, nz] = d;
-    // DESIGN's bricks: brick 1 of 3 along z holds a_1 − 1 ..= a_2, clamped.
+    // docs/design.md's bricks: brick 1 of 3 along z holds a_1 − 1 ..= a_2, clamped.
     let (a1, a2) = (nz / 3, 2 * nz / 3);
     let ghost = (a1.saturating_sub(1), (a2 + 1).min(nz));
     let mut v = vec![

@@ -49,7 +49,7 @@ pub(crate) fn parse_dim(path: &Path, no: usize, key: &str, s: &str) -> Result<us
 }
 
 /// Parses a spacing at a header line: finite and non-zero; the sign is
-/// dropped (DESIGN: `|spacing|` is used).
+/// dropped (docs/design.md: `|spacing|` is used).
 pub(crate) fn parse_spacing(path: &Path, no: usize, key: &str, s: &str) -> Result<f64> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v != 0.0 => Ok(v.abs()),

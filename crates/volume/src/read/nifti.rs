@@ -1,6 +1,6 @@
 //! NIfTI-1 single files (`.nii`, `.nii.gz`): the 348-byte header (either
 //! byte order, told by `sizeof_hdr`), the data at `vox_offset`, stored
-//! values kept before `scl_slope`/`scl_inter` (DESIGN: stored units).
+//! values kept before `scl_slope`/`scl_inter` (docs/design.md: stored units).
 
 use super::boxed::{read_parts, stream_from, BoxSink, Part, Region};
 use super::files::open_file;
