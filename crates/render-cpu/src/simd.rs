@@ -19,6 +19,18 @@ use crate::passes::{
 };
 
 /// What the kernel reads, laid out for gathers.
+///
+/// The vector kernels read it by gathers, which check no bounds, so they
+/// need it as `Ctx::kernel` and the ceiling's sampler build it:
+/// - `data`: the `dims` held voxels, `i` fastest, densities in `[0, 1]`;
+/// - `empty`: none, or a flag per brick of `bricks`, the grid of the held
+///   voxels (`brick_grid(dims)`, with `brick_origin` = `origin`);
+/// - `bricked`, `bricked16`: none, or the held voxels' [`crate::Bricks`]
+///   copy on that grid;
+/// - the owned box (`vlo`, `vhi`, `closed`) only holds samples whose
+///   neighbours are held voxels;
+/// - `xs` (ending in `+∞`), `alpha0`, `slope`, `start`: tables as
+///   `Classifier::alpha_tables` gives them.
 pub(crate) struct LightKernel<'a> {
     /// Held densities.
     pub data: &'a [f32],
@@ -79,117 +91,153 @@ impl LightKernel<'_> {
     /// Densities at four voxel indices `v` for the lanes of `mask` that the
     /// region owns, and the mask less the lanes it does not own or that lie
     /// in empty bricks; `None` when no lane is left.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `self.fits()`, and `self` must be as
+    /// [`LightKernel`] says.
     #[inline(always)]
     pub(crate) unsafe fn owned_density4(
         &self,
         v: [__m256d; 3],
         mut mask: __m256d,
     ) -> Option<(__m256d, __m256d)> {
-        for (a, &va) in v.iter().enumerate() {
-            let lo = _mm256_cmp_pd(va, splat(self.vlo[a]), _CMP_GE_OQ);
-            let hi = _mm256_cmp_pd(va, splat(self.owned_below(a)), _CMP_LT_OQ);
-            mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
+        // SAFETY: the caller guarantees AVX2 and FMA and `density4`'s
+        // conditions, which are this function's.
+        unsafe {
+            for (a, &va) in v.iter().enumerate() {
+                let lo = _mm256_cmp_pd(va, splat(self.vlo[a]), _CMP_GE_OQ);
+                let hi = _mm256_cmp_pd(va, splat(self.owned_below(a)), _CMP_LT_OQ);
+                mask = _mm256_and_pd(mask, _mm256_and_pd(lo, hi));
+            }
+            if _mm256_movemask_pd(mask) == 0 {
+                return None;
+            }
+            self.density4(v, mask)
         }
-        if _mm256_movemask_pd(mask) == 0 {
-            return None;
-        }
-        self.density4(v, mask)
     }
 
     /// Densities at four voxel indices `v` for the lanes of `mask`, and the
     /// mask less the lanes in empty bricks; `None` when no lane is left.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `self.fits()`, and `self` must be as
+    /// [`LightKernel`] says.
     #[inline(always)]
     pub(crate) unsafe fn density4(
         &self,
         v: [__m256d; 3],
         mut mask: __m256d,
     ) -> Option<(__m256d, __m256d)> {
-        let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
-        let (ix, sx, fx) = axis(v[0], self.global[0], self.origin[0], self.dims[0]);
-        let (iy, sy, fy) = axis(v[1], self.global[1], self.origin[1], self.dims[1]);
-        let (iz, sz, fz) = axis(v[2], self.global[2], self.origin[2], self.dims[2]);
-        // The brick of the lower neighbour, from the grid's origin.
-        if !self.empty.is_empty() {
-            let off = |l: __m128i, held_origin: usize, grid_origin: usize| {
-                _mm_srli_epi32(
-                    _mm_add_epi32(l, _mm_set1_epi32((held_origin - grid_origin) as i32)),
-                    BRICK.trailing_zeros() as i32,
-                )
-            };
-            let (cx, cy, cz) = (
-                off(ix, self.origin[0], self.brick_origin[0]),
-                off(iy, self.origin[1], self.brick_origin[1]),
-                off(iz, self.origin[2], self.brick_origin[2]),
-            );
-            let (bx, by) = (self.bricks[0] as i32, self.bricks[1] as i32);
-            let b = _mm_add_epi32(
-                cx,
+        // SAFETY: the caller guarantees AVX2 and FMA and a kernel as
+        // `LightKernel` says: `axis` clamps every lane's voxels into the held
+        // grid, which `data` holds, so their bricks are in `empty`'s grid,
+        // and `fits()` keeps the `i32` indices from overflowing.
+        unsafe {
+            let (dx, dy) = (self.dims[0] as i32, self.dims[1] as i32);
+            let (ix, sx, fx) = axis(v[0], self.global[0], self.origin[0], self.dims[0]);
+            let (iy, sy, fy) = axis(v[1], self.global[1], self.origin[1], self.dims[1]);
+            let (iz, sz, fz) = axis(v[2], self.global[2], self.origin[2], self.dims[2]);
+            // The brick of the lower neighbour, from the grid's origin.
+            if !self.empty.is_empty() {
+                let off = |l: __m128i, held_origin: usize, grid_origin: usize| {
+                    _mm_srli_epi32(
+                        _mm_add_epi32(l, _mm_set1_epi32((held_origin - grid_origin) as i32)),
+                        BRICK.trailing_zeros() as i32,
+                    )
+                };
+                let (cx, cy, cz) = (
+                    off(ix, self.origin[0], self.brick_origin[0]),
+                    off(iy, self.origin[1], self.brick_origin[1]),
+                    off(iz, self.origin[2], self.brick_origin[2]),
+                );
+                let (bx, by) = (self.bricks[0] as i32, self.bricks[1] as i32);
+                let b = _mm_add_epi32(
+                    cx,
+                    _mm_mullo_epi32(
+                        _mm_set1_epi32(bx),
+                        _mm_add_epi32(cy, _mm_mullo_epi32(_mm_set1_epi32(by), cz)),
+                    ),
+                );
+                let e = _mm_i32gather_epi32::<4>(self.empty.as_ptr(), b);
+                let full = _mm256_cvtepi32_pd(e);
+                mask = _mm256_and_pd(mask, _mm256_cmp_pd(full, splat(0.0), _CMP_EQ_OQ));
+                if _mm256_movemask_pd(mask) == 0 {
+                    return None;
+                }
+            }
+            // Trilinear: eight gathers around the lower neighbour.
+            let sy = _mm_mullo_epi32(sy, _mm_set1_epi32(dx));
+            let sz = _mm_mullo_epi32(sz, _mm_set1_epi32(dx * dy));
+            let b0 = _mm_add_epi32(
+                ix,
                 _mm_mullo_epi32(
-                    _mm_set1_epi32(bx),
-                    _mm_add_epi32(cy, _mm_mullo_epi32(_mm_set1_epi32(by), cz)),
+                    _mm_set1_epi32(dx),
+                    _mm_add_epi32(iy, _mm_mullo_epi32(_mm_set1_epi32(dy), iz)),
                 ),
             );
-            let e = _mm_i32gather_epi32::<4>(self.empty.as_ptr(), b);
-            let full = _mm256_cvtepi32_pd(e);
-            mask = _mm256_and_pd(mask, _mm256_cmp_pd(full, splat(0.0), _CMP_EQ_OQ));
-            if _mm256_movemask_pd(mask) == 0 {
-                return None;
-            }
+            let g = |o: __m128i| {
+                _mm256_cvtps_pd(_mm_i32gather_ps::<4>(
+                    self.data.as_ptr(),
+                    _mm_add_epi32(b0, o),
+                ))
+            };
+            let z0 = _mm_setzero_si128();
+            let lerp =
+                |a: __m256d, b: __m256d, f: __m256d| _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a);
+            let sxy = _mm_add_epi32(sx, sy);
+            let c00 = lerp(g(z0), g(sx), fx);
+            let c10 = lerp(g(sy), g(sxy), fx);
+            let c01 = lerp(g(sz), g(_mm_add_epi32(sx, sz)), fx);
+            let c11 = lerp(g(_mm_add_epi32(sy, sz)), g(_mm_add_epi32(sxy, sz)), fx);
+            Some((lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), mask))
         }
-        // Trilinear: eight gathers around the lower neighbour.
-        let sy = _mm_mullo_epi32(sy, _mm_set1_epi32(dx));
-        let sz = _mm_mullo_epi32(sz, _mm_set1_epi32(dx * dy));
-        let b0 = _mm_add_epi32(
-            ix,
-            _mm_mullo_epi32(
-                _mm_set1_epi32(dx),
-                _mm_add_epi32(iy, _mm_mullo_epi32(_mm_set1_epi32(dy), iz)),
-            ),
-        );
-        let g = |o: __m128i| {
-            _mm256_cvtps_pd(_mm_i32gather_ps::<4>(
-                self.data.as_ptr(),
-                _mm_add_epi32(b0, o),
-            ))
-        };
-        let z0 = _mm_setzero_si128();
-        let lerp = |a: __m256d, b: __m256d, f: __m256d| _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a);
-        let sxy = _mm_add_epi32(sx, sy);
-        let c00 = lerp(g(z0), g(sx), fx);
-        let c10 = lerp(g(sy), g(sxy), fx);
-        let c01 = lerp(g(sz), g(_mm_add_epi32(sx, sz)), fx);
-        let c11 = lerp(g(_mm_add_epi32(sy, sz)), g(_mm_add_epi32(sxy, sz)), fx);
-        Some((lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz), mask))
     }
 
     /// The classification segment `j` of four densities and `d − xs[j]`
     /// (0 at or below the first point).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `self` must be as [`LightKernel`]
+    /// says, and every lane of `d` finite and at least 0, or NaN (as
+    /// `density4` gives them).
     #[inline(always)]
     unsafe fn segment4(&self, d: __m256d) -> (__m128i, __m256d) {
-        let lut = (self.start.len() - 1) as f64;
-        let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
-            _mm256_mul_pd(d, splat(lut + 1.0)),
-            splat(lut),
-        ));
-        let mut j = _mm_i32gather_epi32::<4>(self.start.as_ptr(), bin);
-        for _ in 0..self.xs.len() {
-            let next =
-                _mm256_i32gather_pd::<8>(self.xs.as_ptr(), _mm_add_epi32(j, _mm_set1_epi32(1)));
-            let adv = _mm256_cmp_pd(next, d, _CMP_LE_OQ);
-            if _mm256_movemask_pd(adv) == 0 {
-                break;
+        // SAFETY: the caller guarantees AVX2 and FMA and lanes `d ≥ 0` or
+        // NaN, so `bin` is in `0..=lut`, an index of `start`; `j` only steps
+        // past starts at or below `d`, never past the final `+∞` of `xs`, so
+        // `j` and `j + 1` stay in `xs`.
+        unsafe {
+            let lut = (self.start.len() - 1) as f64;
+            let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
+                _mm256_mul_pd(d, splat(lut + 1.0)),
+                splat(lut),
+            ));
+            let mut j = _mm_i32gather_epi32::<4>(self.start.as_ptr(), bin);
+            for _ in 0..self.xs.len() {
+                let next =
+                    _mm256_i32gather_pd::<8>(self.xs.as_ptr(), _mm_add_epi32(j, _mm_set1_epi32(1)));
+                let adv = _mm256_cmp_pd(next, d, _CMP_LE_OQ);
+                if _mm256_movemask_pd(adv) == 0 {
+                    break;
+                }
+                j = _mm_sub_epi32(j, narrow(adv));
             }
-            j = _mm_sub_epi32(j, narrow(adv));
+            let x_j = _mm256_i32gather_pd::<8>(self.xs.as_ptr(), j);
+            let below = _mm256_cmp_pd(d, splat(self.xs[0]), _CMP_LE_OQ);
+            (j, _mm256_andnot_pd(below, _mm256_sub_pd(d, x_j)))
         }
-        let x_j = _mm256_i32gather_pd::<8>(self.xs.as_ptr(), j);
-        let below = _mm256_cmp_pd(d, splat(self.xs[0]), _CMP_LE_OQ);
-        (j, _mm256_andnot_pd(below, _mm256_sub_pd(d, x_j)))
     }
 }
 
+/// `x` in all four lanes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn splat(x: f64) -> __m256d {
-    _mm256_set1_pd(x)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_set1_pd(x) }
 }
 
 /// `(1 − A)^e` for four opacities, as the scalar `transmit`: by its short
@@ -197,78 +245,85 @@ unsafe fn splat(x: f64) -> __m256d {
 /// polynomials, evaluated by Estrin's scheme (0 where `1 − A ≤ 0`). The
 /// scalar code chooses sample by sample, so in a group of small and large
 /// opacities the small ones differ from it by rounding (below 1e-13).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
-    // Four small opacities (soft tissue): the short series of the scalar
-    // `transmit`, a third of the operations and no division.
-    let small = _mm256_and_pd(
-        _mm256_cmp_pd(a, splat(SMALL_A), _CMP_LE_OQ),
-        _mm256_cmp_pd(e, splat(SMALL_E), _CMP_LE_OQ),
-    );
-    if _mm256_movemask_pd(small) == 0xf {
-        let mut s = splat(LN_SMALL[0]);
-        for &c in &LN_SMALL[1..] {
-            s = _mm256_fmadd_pd(s, a, splat(c));
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        // Four small opacities (soft tissue): the short series of the scalar
+        // `transmit`, a third of the operations and no division.
+        let small = _mm256_and_pd(
+            _mm256_cmp_pd(a, splat(SMALL_A), _CMP_LE_OQ),
+            _mm256_cmp_pd(e, splat(SMALL_E), _CMP_LE_OQ),
+        );
+        if _mm256_movemask_pd(small) == 0xf {
+            let mut s = splat(LN_SMALL[0]);
+            for &c in &LN_SMALL[1..] {
+                s = _mm256_fmadd_pd(s, a, splat(c));
+            }
+            // y = e·ln(1 − A) = −e·A·s
+            let y = _mm256_sub_pd(_mm256_setzero_pd(), _mm256_mul_pd(e, _mm256_mul_pd(a, s)));
+            let mut p = splat(EXP_SMALL[0]);
+            for &c in &EXP_SMALL[1..] {
+                p = _mm256_fmadd_pd(p, y, splat(c));
+            }
+            return p;
         }
-        // y = e·ln(1 − A) = −e·A·s
-        let y = _mm256_sub_pd(_mm256_setzero_pd(), _mm256_mul_pd(e, _mm256_mul_pd(a, s)));
-        let mut p = splat(EXP_SMALL[0]);
-        for &c in &EXP_SMALL[1..] {
-            p = _mm256_fmadd_pd(p, y, splat(c));
-        }
-        return p;
+        let x = _mm256_sub_pd(splat(1.0), a);
+        let positive = _mm256_cmp_pd(x, splat(0.0), _CMP_GT_OQ);
+        let x = _mm256_blendv_pd(splat(1.0), x, positive);
+        // log2: x = m·2^k, m in [√½, √2).
+        let bits = _mm256_castpd_si256(x);
+        let biased = _mm256_srli_epi64(bits, 52);
+        let two52 = _mm256_castpd_si256(splat(4_503_599_627_370_496.0));
+        let k = _mm256_sub_pd(
+            _mm256_castsi256_pd(_mm256_or_si256(biased, two52)),
+            splat(4_503_599_627_370_496.0 + 1023.0),
+        );
+        let m = _mm256_castsi256_pd(_mm256_or_si256(
+            _mm256_and_si256(bits, _mm256_set1_epi64x(0x000f_ffff_ffff_ffff)),
+            _mm256_set1_epi64x(0x3ff0_0000_0000_0000),
+        ));
+        let big = _mm256_cmp_pd(m, splat(std::f64::consts::SQRT_2), _CMP_GT_OQ);
+        let m = _mm256_blendv_pd(m, _mm256_mul_pd(m, splat(0.5)), big);
+        let k = _mm256_add_pd(k, _mm256_and_pd(big, splat(1.0)));
+        let z = _mm256_div_pd(_mm256_sub_pd(m, splat(1.0)), _mm256_add_pd(m, splat(1.0)));
+        let z2 = _mm256_mul_pd(z, z);
+        // The series in z² by Estrin's scheme, b₀ + b₁z² + z⁴(b₂ + b₃z²) +
+        // z⁸(b₄ + b₅z²): three dependent steps after z⁸ instead of Horner's
+        // five (see `exp_series`).
+        let b = |i: usize| splat(LOG_SERIES[LOG_SERIES.len() - 1 - i]);
+        let z4 = _mm256_mul_pd(z2, z2);
+        let z8 = _mm256_mul_pd(z4, z4);
+        let low = _mm256_fmadd_pd(b(1), z2, b(0));
+        let mid = _mm256_fmadd_pd(b(3), z2, b(2));
+        let high = _mm256_fmadd_pd(b(5), z2, b(4));
+        let s = _mm256_fmadd_pd(high, z8, _mm256_fmadd_pd(mid, z4, low));
+        let log2 = _mm256_fmadd_pd(_mm256_mul_pd(z, s), splat(std::f64::consts::LOG2_E), k);
+        // exp2 of y = e·log2(x) ≤ 0.
+        let y = _mm256_mul_pd(e, log2);
+        let underflow = _mm256_cmp_pd(y, splat(-1022.0), _CMP_LT_OQ);
+        let y = _mm256_max_pd(y, splat(-1022.0));
+        const MAGIC: f64 = 6_755_399_441_055_744.0;
+        let shifted = _mm256_add_pd(y, splat(MAGIC));
+        let n = _mm256_sub_pd(shifted, splat(MAGIC));
+        let t = _mm256_mul_pd(_mm256_sub_pd(y, n), splat(std::f64::consts::LN_2));
+        let p = exp_series(t);
+        let ni = _mm256_sub_epi64(
+            _mm256_castpd_si256(shifted),
+            _mm256_castpd_si256(splat(MAGIC)),
+        );
+        let scale = _mm256_castsi256_pd(_mm256_slli_epi64(
+            _mm256_add_epi64(ni, _mm256_set1_epi64x(1023)),
+            52,
+        ));
+        let r = _mm256_mul_pd(p, scale);
+        let r = _mm256_andnot_pd(underflow, r);
+        _mm256_and_pd(r, positive)
     }
-    let x = _mm256_sub_pd(splat(1.0), a);
-    let positive = _mm256_cmp_pd(x, splat(0.0), _CMP_GT_OQ);
-    let x = _mm256_blendv_pd(splat(1.0), x, positive);
-    // log2: x = m·2^k, m in [√½, √2).
-    let bits = _mm256_castpd_si256(x);
-    let biased = _mm256_srli_epi64(bits, 52);
-    let two52 = _mm256_castpd_si256(splat(4_503_599_627_370_496.0));
-    let k = _mm256_sub_pd(
-        _mm256_castsi256_pd(_mm256_or_si256(biased, two52)),
-        splat(4_503_599_627_370_496.0 + 1023.0),
-    );
-    let m = _mm256_castsi256_pd(_mm256_or_si256(
-        _mm256_and_si256(bits, _mm256_set1_epi64x(0x000f_ffff_ffff_ffff)),
-        _mm256_set1_epi64x(0x3ff0_0000_0000_0000),
-    ));
-    let big = _mm256_cmp_pd(m, splat(std::f64::consts::SQRT_2), _CMP_GT_OQ);
-    let m = _mm256_blendv_pd(m, _mm256_mul_pd(m, splat(0.5)), big);
-    let k = _mm256_add_pd(k, _mm256_and_pd(big, splat(1.0)));
-    let z = _mm256_div_pd(_mm256_sub_pd(m, splat(1.0)), _mm256_add_pd(m, splat(1.0)));
-    let z2 = _mm256_mul_pd(z, z);
-    // The series in z² by Estrin's scheme, b₀ + b₁z² + z⁴(b₂ + b₃z²) +
-    // z⁸(b₄ + b₅z²): three dependent steps after z⁸ instead of Horner's
-    // five (see `exp_series`).
-    let b = |i: usize| splat(LOG_SERIES[LOG_SERIES.len() - 1 - i]);
-    let z4 = _mm256_mul_pd(z2, z2);
-    let z8 = _mm256_mul_pd(z4, z4);
-    let low = _mm256_fmadd_pd(b(1), z2, b(0));
-    let mid = _mm256_fmadd_pd(b(3), z2, b(2));
-    let high = _mm256_fmadd_pd(b(5), z2, b(4));
-    let s = _mm256_fmadd_pd(high, z8, _mm256_fmadd_pd(mid, z4, low));
-    let log2 = _mm256_fmadd_pd(_mm256_mul_pd(z, s), splat(std::f64::consts::LOG2_E), k);
-    // exp2 of y = e·log2(x) ≤ 0.
-    let y = _mm256_mul_pd(e, log2);
-    let underflow = _mm256_cmp_pd(y, splat(-1022.0), _CMP_LT_OQ);
-    let y = _mm256_max_pd(y, splat(-1022.0));
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let shifted = _mm256_add_pd(y, splat(MAGIC));
-    let n = _mm256_sub_pd(shifted, splat(MAGIC));
-    let t = _mm256_mul_pd(_mm256_sub_pd(y, n), splat(std::f64::consts::LN_2));
-    let p = exp_series(t);
-    let ni = _mm256_sub_epi64(
-        _mm256_castpd_si256(shifted),
-        _mm256_castpd_si256(splat(MAGIC)),
-    );
-    let scale = _mm256_castsi256_pd(_mm256_slli_epi64(
-        _mm256_add_epi64(ni, _mm256_set1_epi64x(1023)),
-        52,
-    ));
-    let r = _mm256_mul_pd(p, scale);
-    let r = _mm256_andnot_pd(underflow, r);
-    _mm256_and_pd(r, positive)
 }
 
 /// `Σ tⁱ/i!` to `t⁹` ([`EXP_SERIES`]) by Estrin's scheme: pairs
@@ -278,47 +333,68 @@ pub(crate) unsafe fn transmit4(a: __m256d, e: __m256d) -> __m256d {
 /// rest of its chain gained nothing, and later probes found the kernels
 /// bound by their vector operations rather than by chains
 /// (docs/performance.md). Equal to Horner's rule up to rounding.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn exp_series(t: __m256d) -> __m256d {
-    let a = |i: usize| splat(EXP_SERIES[EXP_SERIES.len() - 1 - i]);
-    let t2 = _mm256_mul_pd(t, t);
-    let t4 = _mm256_mul_pd(t2, t2);
-    let t8 = _mm256_mul_pd(t4, t4);
-    let pair = |i: usize| _mm256_fmadd_pd(a(i + 1), t, a(i));
-    let low = _mm256_fmadd_pd(pair(2), t2, pair(0));
-    let mid = _mm256_fmadd_pd(pair(6), t2, pair(4));
-    _mm256_fmadd_pd(pair(8), t8, _mm256_fmadd_pd(mid, t4, low))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let a = |i: usize| splat(EXP_SERIES[EXP_SERIES.len() - 1 - i]);
+        let t2 = _mm256_mul_pd(t, t);
+        let t4 = _mm256_mul_pd(t2, t2);
+        let t8 = _mm256_mul_pd(t4, t4);
+        let pair = |i: usize| _mm256_fmadd_pd(a(i + 1), t, a(i));
+        let low = _mm256_fmadd_pd(pair(2), t2, pair(0));
+        let mid = _mm256_fmadd_pd(pair(6), t2, pair(4));
+        _mm256_fmadd_pd(pair(8), t8, _mm256_fmadd_pd(mid, t4, low))
+    }
 }
 
 /// Lanes of a 4 × f64 mask as an `i32` mask of 4 lanes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 pub(crate) unsafe fn narrow(mask: __m256d) -> __m128i {
-    let m = _mm256_castpd_si256(mask);
-    let packed = _mm256_permutevar8x32_epi32(m, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
-    _mm256_castsi256_si128(packed)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let m = _mm256_castpd_si256(mask);
+        let packed = _mm256_permutevar8x32_epi32(m, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
+        _mm256_castsi256_si128(packed)
+    }
 }
 
 /// Voxel index `v` per axis to (lower neighbour, step to the upper one,
 /// fraction) in the held grid, clamped so every lane's index is valid.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn axis(v: __m256d, n: usize, origin: usize, held: usize) -> (__m128i, __m128i, __m256d) {
-    let nf = n as f64;
-    let shifted = _mm256_min_pd(
-        _mm256_max_pd(_mm256_add_pd(v, splat(1.0)), splat(0.0)),
-        splat(nf),
-    );
-    let fl = _mm256_sub_pd(_mm256_floor_pd(shifted), splat(1.0));
-    let frac = _mm256_sub_pd(v, fl);
-    let i0 = _mm256_max_pd(fl, splat(0.0));
-    let i1 = _mm256_min_pd(_mm256_add_pd(fl, splat(1.0)), splat(nf - 1.0));
-    // Into held indices, clamped (lanes outside the region are masked later).
-    let o = splat(origin as f64);
-    let hi = splat(held as f64 - 1.0);
-    let l0 = _mm256_min_pd(_mm256_max_pd(_mm256_sub_pd(i0, o), splat(0.0)), hi);
-    let l1 = _mm256_min_pd(_mm256_max_pd(_mm256_sub_pd(i1, o), splat(0.0)), hi);
-    let l0i = _mm256_cvttpd_epi32(l0);
-    let l1i = _mm256_cvttpd_epi32(l1);
-    (l0i, _mm_sub_epi32(l1i, l0i), frac)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let nf = n as f64;
+        let shifted = _mm256_min_pd(
+            _mm256_max_pd(_mm256_add_pd(v, splat(1.0)), splat(0.0)),
+            splat(nf),
+        );
+        let fl = _mm256_sub_pd(_mm256_floor_pd(shifted), splat(1.0));
+        let frac = _mm256_sub_pd(v, fl);
+        let i0 = _mm256_max_pd(fl, splat(0.0));
+        let i1 = _mm256_min_pd(_mm256_add_pd(fl, splat(1.0)), splat(nf - 1.0));
+        // Into held indices, clamped (lanes outside the region are masked later).
+        let o = splat(origin as f64);
+        let hi = splat(held as f64 - 1.0);
+        let l0 = _mm256_min_pd(_mm256_max_pd(_mm256_sub_pd(i0, o), splat(0.0)), hi);
+        let l1 = _mm256_min_pd(_mm256_max_pd(_mm256_sub_pd(i1, o), splat(0.0)), hi);
+        let l0i = _mm256_cvttpd_epi32(l0);
+        let l1i = _mm256_cvttpd_epi32(l1);
+        (l0i, _mm_sub_epi32(l1i, l0i), frac)
+    }
 }
 
 /// The light row `x0..=x1` of `row`: texel `i`'s sample at voxel index
@@ -326,7 +402,8 @@ unsafe fn axis(v: __m256d, n: usize, origin: usize, held: usize) -> (__m128i, __
 /// fill four lanes go to `scalar_tail`. Returns samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `k.fits()`.
+/// The CPU must have AVX2 and FMA, `k.fits()`, `k` as [`LightKernel`] says,
+/// and `x1 < row.len()` unless `x0 > x1`.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn light_row(
     k: &LightKernel<'_>,
@@ -335,43 +412,49 @@ pub(crate) unsafe fn light_row(
     x1: usize,
     scalar_tail: &mut dyn FnMut(&mut [f64], usize, usize) -> u64,
 ) -> u64 {
-    let (base, step, exponent) = (k.base, k.step, k.exponent);
-    let mut n = 0u64;
-    let mut i = x0;
-    while i + 3 <= x1 {
-        let iv = _mm256_setr_pd(i as f64, (i + 1) as f64, (i + 2) as f64, (i + 3) as f64);
-        let v = [
-            _mm256_fmadd_pd(iv, splat(step.x), splat(base.x)),
-            _mm256_fmadd_pd(iv, splat(step.y), splat(base.y)),
-            _mm256_fmadd_pd(iv, splat(step.z), splat(base.z)),
-        ];
-        let tptr = row.as_mut_ptr().add(i);
-        let t = _mm256_loadu_pd(tptr);
-        let mut mask = _mm256_cmp_pd(t, splat(k.stop), _CMP_GE_OQ);
-        let Some((d, m)) = k.owned_density4(v, mask) else {
+    // SAFETY: the caller guarantees AVX2 and FMA, the kernel's conditions and
+    // `x1 < row.len()`: each step loads and stores `row[i..i + 4]` with
+    // `i + 3 ≤ x1`, and gathers `alpha0` and `slope` at the segments
+    // `segment4` gives.
+    unsafe {
+        let (base, step, exponent) = (k.base, k.step, k.exponent);
+        let mut n = 0u64;
+        let mut i = x0;
+        while i + 3 <= x1 {
+            let iv = _mm256_setr_pd(i as f64, (i + 1) as f64, (i + 2) as f64, (i + 3) as f64);
+            let v = [
+                _mm256_fmadd_pd(iv, splat(step.x), splat(base.x)),
+                _mm256_fmadd_pd(iv, splat(step.y), splat(base.y)),
+                _mm256_fmadd_pd(iv, splat(step.z), splat(base.z)),
+            ];
+            let tptr = row.as_mut_ptr().add(i);
+            let t = _mm256_loadu_pd(tptr);
+            let mut mask = _mm256_cmp_pd(t, splat(k.stop), _CMP_GE_OQ);
+            let Some((d, m)) = k.owned_density4(v, mask) else {
+                i += 4;
+                continue;
+            };
+            mask = m;
+            n += _mm256_movemask_pd(mask).count_ones() as u64;
+            let (j, tt) = k.segment4(d);
+            let alpha = _mm256_fmadd_pd(
+                _mm256_i32gather_pd::<8>(k.slope.as_ptr(), j),
+                tt,
+                _mm256_i32gather_pd::<8>(k.alpha0.as_ptr(), j),
+            );
+            let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(alpha, splat(0.0), _CMP_GT_OQ));
+            if _mm256_movemask_pd(opaque) != 0 {
+                // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                let upd = _mm256_mul_pd(t, transmit4(alpha, splat(exponent)));
+                _mm256_storeu_pd(tptr, _mm256_blendv_pd(t, upd, opaque));
+            }
             i += 4;
-            continue;
-        };
-        mask = m;
-        n += _mm256_movemask_pd(mask).count_ones() as u64;
-        let (j, tt) = k.segment4(d);
-        let alpha = _mm256_fmadd_pd(
-            _mm256_i32gather_pd::<8>(k.slope.as_ptr(), j),
-            tt,
-            _mm256_i32gather_pd::<8>(k.alpha0.as_ptr(), j),
-        );
-        let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(alpha, splat(0.0), _CMP_GT_OQ));
-        if _mm256_movemask_pd(opaque) != 0 {
-            // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
-            let upd = _mm256_mul_pd(t, transmit4(alpha, splat(exponent)));
-            _mm256_storeu_pd(tptr, _mm256_blendv_pd(t, upd, opaque));
         }
-        i += 4;
+        if i <= x1 {
+            n += scalar_tail(row, i, x1);
+        }
+        n
     }
-    if i <= x1 {
-        n += scalar_tail(row, i, x1);
-    }
-    n
 }
 
 /// One slice of a block of light updates (the block kernels'
@@ -451,7 +534,9 @@ pub(crate) type EyeTail<'a> = dyn FnMut(&mut Pixels<'_>, usize, usize) -> u64 + 
 /// to `scalar_tail`. Returns samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `e.k.fits()`.
+/// The CPU must have AVX2 and FMA, `e.k.fits()`, `e.k` as [`LightKernel`]
+/// says, the colour tables as long as its `alpha0`, and `e.light` must hold
+/// `e.res²` texels.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn eye_row(
     e: &EyeRow<'_>,
@@ -460,138 +545,148 @@ pub(crate) unsafe fn eye_row(
     x1: usize,
     scalar_tail: &mut EyeTail<'_>,
 ) -> u64 {
-    assert!(px.fits(x0, x1));
-    let k = &e.k;
-    let mut n = 0u64;
-    let mut i = x0;
-    let r1 = e.res as f64 - 1.0;
-    let kk = e.res as f64 / (2.0 * e.half_width);
-    while i + 3 <= x1 {
-        let aptr = px.alpha.as_mut_ptr().add(i);
-        let acc = _mm256_loadu_pd(aptr);
-        let mut mask = _mm256_cmp_pd(acc, splat(e.stop), _CMP_LT_OQ);
-        // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
-        // eye + t·D, t = (c − eye·h)/(D·h).
-        let c = (i + e.ray.column) as f64;
-        let x = _mm256_setr_pd(c, c + 1.0, c + 2.0, c + 3.0);
-        let (d0, dx) = (e.ray.d0, e.ray.dx);
-        let dir = [
-            _mm256_fmadd_pd(x, splat(dx.x), splat(d0.x)),
-            _mm256_fmadd_pd(x, splat(dx.y), splat(d0.y)),
-            _mm256_fmadd_pd(x, splat(dx.z), splat(d0.z)),
-        ];
-        let dh = _mm256_fmadd_pd(
-            dir[2],
-            splat(e.h.z),
-            _mm256_fmadd_pd(dir[1], splat(e.h.y), _mm256_mul_pd(dir[0], splat(e.h.x))),
-        );
-        let t = _mm256_div_pd(splat(e.plane), dh);
-        mask = _mm256_and_pd(
-            mask,
-            _mm256_and_pd(
-                _mm256_cmp_pd(t, splat(f64::INFINITY), _CMP_LT_OQ),
-                _mm256_cmp_pd(t, splat(0.0), _CMP_GT_OQ),
-            ),
-        );
-        if _mm256_movemask_pd(mask) == 0 {
-            i += 4;
-            continue;
-        }
-        let p = [
-            _mm256_fmadd_pd(t, dir[0], splat(e.eye.x)),
-            _mm256_fmadd_pd(t, dir[1], splat(e.eye.y)),
-            _mm256_fmadd_pd(t, dir[2], splat(e.eye.z)),
-        ];
-        let v = [
-            _mm256_fmadd_pd(p[0], splat(e.scale.x), splat(e.offset.x)),
-            _mm256_fmadd_pd(p[1], splat(e.scale.y), splat(e.offset.y)),
-            _mm256_fmadd_pd(p[2], splat(e.scale.z), splat(e.offset.z)),
-        ];
-        let Some((d, m)) = k.owned_density4(v, mask) else {
-            i += 4;
-            continue;
-        };
-        mask = m;
-        n += _mm256_movemask_pd(mask).count_ones() as u64;
-        let (j, tt) = k.segment4(d);
-        let at = |base: &[f64], slope: &[f64]| {
-            _mm256_fmadd_pd(
-                _mm256_i32gather_pd::<8>(slope.as_ptr(), j),
-                tt,
-                _mm256_i32gather_pd::<8>(base.as_ptr(), j),
-            )
-        };
-        let a = at(k.alpha0, k.slope);
-        let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(a, splat(0.0), _CMP_GT_OQ));
-        if _mm256_movemask_pd(opaque) == 0 {
-            i += 4;
-            continue;
-        }
-        let exps = _mm256_loadu_pd(px.exps.as_ptr().add(i));
-        // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-        let alpha = _mm256_sub_pd(splat(1.0), transmit4(a, exps));
-        // T_k by a bilinear lookup at p, indices clamped to [0, R − 1].
-        let coord = |ax: DVec3| {
-            let dot = _mm256_fmadd_pd(
-                p[2],
-                splat(ax.z),
-                _mm256_fmadd_pd(p[1], splat(ax.y), _mm256_mul_pd(p[0], splat(ax.x))),
+    // SAFETY: the caller guarantees AVX2 and FMA, the kernel's conditions and
+    // the tables' lengths; the planes are loaded and stored at `i..i + 4`
+    // with `i + 3 ≤ x1` (`px.fits`, asserted), the tables gathered at the
+    // segments `segment4` gives, and the light buffer at texel indices
+    // clamped to `[0, R − 1]` per axis.
+    unsafe {
+        assert!(px.fits(x0, x1));
+        let k = &e.k;
+        let mut n = 0u64;
+        let mut i = x0;
+        let r1 = e.res as f64 - 1.0;
+        let kk = e.res as f64 / (2.0 * e.half_width);
+        while i + 3 <= x1 {
+            let aptr = px.alpha.as_mut_ptr().add(i);
+            let acc = _mm256_loadu_pd(aptr);
+            let mut mask = _mm256_cmp_pd(acc, splat(e.stop), _CMP_LT_OQ);
+            // The unnormalised ray D = d0 + x·dx meets plane x·h = c at
+            // eye + t·D, t = (c − eye·h)/(D·h).
+            let c = (i + e.ray.column) as f64;
+            let x = _mm256_setr_pd(c, c + 1.0, c + 2.0, c + 3.0);
+            let (d0, dx) = (e.ray.d0, e.ray.dx);
+            let dir = [
+                _mm256_fmadd_pd(x, splat(dx.x), splat(d0.x)),
+                _mm256_fmadd_pd(x, splat(dx.y), splat(d0.y)),
+                _mm256_fmadd_pd(x, splat(dx.z), splat(d0.z)),
+            ];
+            let dh = _mm256_fmadd_pd(
+                dir[2],
+                splat(e.h.z),
+                _mm256_fmadd_pd(dir[1], splat(e.h.y), _mm256_mul_pd(dir[0], splat(e.h.x))),
             );
-            _mm256_sub_pd(
-                _mm256_mul_pd(_mm256_add_pd(dot, splat(e.half_width)), splat(kk)),
-                splat(0.5),
-            )
-        };
-        let (s, q) = (coord(e.e_x), coord(e.e_y));
-        let (s0, q0) = (_mm256_floor_pd(s), _mm256_floor_pd(q));
-        let (fs, fq) = (_mm256_sub_pd(s, s0), _mm256_sub_pd(q, q0));
-        let clampi = |x: __m256d| {
-            _mm256_cvttpd_epi32(_mm256_max_pd(_mm256_min_pd(x, splat(r1)), splat(0.0)))
-        };
-        let (i0, i1) = (clampi(s0), clampi(_mm256_add_pd(s0, splat(1.0))));
-        let (j0, j1) = (clampi(q0), clampi(_mm256_add_pd(q0, splat(1.0))));
-        let rr = _mm_set1_epi32(e.res as i32);
-        let tex = |ii: __m128i, jj: __m128i| {
-            _mm256_i32gather_pd::<8>(e.light.as_ptr(), _mm_add_epi32(ii, _mm_mullo_epi32(rr, jj)))
-        };
-        let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
-        let la = _mm256_fmadd_pd(fs, _mm256_sub_pd(t10, t00), t00);
-        let lb = _mm256_fmadd_pd(fs, _mm256_sub_pd(t11, t01), t01);
-        let tk = _mm256_fmadd_pd(fq, _mm256_sub_pd(lb, la), la);
-        // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
-        let w = _mm256_mul_pd(alpha, _mm256_fmadd_pd(splat(e.kd), tk, splat(e.ka)));
-        let tr = if e.front_to_back {
-            _mm256_sub_pd(splat(1.0), acc)
-        } else {
-            _mm256_sub_pd(splat(1.0), alpha)
-        };
-        let planes = [
-            px.red.as_mut_ptr().add(i),
-            px.green.as_mut_ptr().add(i),
-            px.blue.as_mut_ptr().add(i),
-        ];
-        for (c, &ptr) in planes.iter().enumerate() {
-            let src = _mm256_mul_pd(w, at(e.rgb0[c], e.rgb_slope[c]));
-            let dst = _mm256_loadu_pd(ptr);
-            let out = if e.front_to_back {
-                _mm256_fmadd_pd(tr, src, dst)
-            } else {
-                _mm256_fmadd_pd(tr, dst, src)
+            let t = _mm256_div_pd(splat(e.plane), dh);
+            mask = _mm256_and_pd(
+                mask,
+                _mm256_and_pd(
+                    _mm256_cmp_pd(t, splat(f64::INFINITY), _CMP_LT_OQ),
+                    _mm256_cmp_pd(t, splat(0.0), _CMP_GT_OQ),
+                ),
+            );
+            if _mm256_movemask_pd(mask) == 0 {
+                i += 4;
+                continue;
+            }
+            let p = [
+                _mm256_fmadd_pd(t, dir[0], splat(e.eye.x)),
+                _mm256_fmadd_pd(t, dir[1], splat(e.eye.y)),
+                _mm256_fmadd_pd(t, dir[2], splat(e.eye.z)),
+            ];
+            let v = [
+                _mm256_fmadd_pd(p[0], splat(e.scale.x), splat(e.offset.x)),
+                _mm256_fmadd_pd(p[1], splat(e.scale.y), splat(e.offset.y)),
+                _mm256_fmadd_pd(p[2], splat(e.scale.z), splat(e.offset.z)),
+            ];
+            let Some((d, m)) = k.owned_density4(v, mask) else {
+                i += 4;
+                continue;
             };
-            _mm256_storeu_pd(ptr, _mm256_blendv_pd(dst, out, opaque));
+            mask = m;
+            n += _mm256_movemask_pd(mask).count_ones() as u64;
+            let (j, tt) = k.segment4(d);
+            let at = |base: &[f64], slope: &[f64]| {
+                _mm256_fmadd_pd(
+                    _mm256_i32gather_pd::<8>(slope.as_ptr(), j),
+                    tt,
+                    _mm256_i32gather_pd::<8>(base.as_ptr(), j),
+                )
+            };
+            let a = at(k.alpha0, k.slope);
+            let opaque = _mm256_and_pd(mask, _mm256_cmp_pd(a, splat(0.0), _CMP_GT_OQ));
+            if _mm256_movemask_pd(opaque) == 0 {
+                i += 4;
+                continue;
+            }
+            let exps = _mm256_loadu_pd(px.exps.as_ptr().add(i));
+            // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+            let alpha = _mm256_sub_pd(splat(1.0), transmit4(a, exps));
+            // T_k by a bilinear lookup at p, indices clamped to [0, R − 1].
+            let coord = |ax: DVec3| {
+                let dot = _mm256_fmadd_pd(
+                    p[2],
+                    splat(ax.z),
+                    _mm256_fmadd_pd(p[1], splat(ax.y), _mm256_mul_pd(p[0], splat(ax.x))),
+                );
+                _mm256_sub_pd(
+                    _mm256_mul_pd(_mm256_add_pd(dot, splat(e.half_width)), splat(kk)),
+                    splat(0.5),
+                )
+            };
+            let (s, q) = (coord(e.e_x), coord(e.e_y));
+            let (s0, q0) = (_mm256_floor_pd(s), _mm256_floor_pd(q));
+            let (fs, fq) = (_mm256_sub_pd(s, s0), _mm256_sub_pd(q, q0));
+            let clampi = |x: __m256d| {
+                _mm256_cvttpd_epi32(_mm256_max_pd(_mm256_min_pd(x, splat(r1)), splat(0.0)))
+            };
+            let (i0, i1) = (clampi(s0), clampi(_mm256_add_pd(s0, splat(1.0))));
+            let (j0, j1) = (clampi(q0), clampi(_mm256_add_pd(q0, splat(1.0))));
+            let rr = _mm_set1_epi32(e.res as i32);
+            let tex = |ii: __m128i, jj: __m128i| {
+                _mm256_i32gather_pd::<8>(
+                    e.light.as_ptr(),
+                    _mm_add_epi32(ii, _mm_mullo_epi32(rr, jj)),
+                )
+            };
+            let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+            let la = _mm256_fmadd_pd(fs, _mm256_sub_pd(t10, t00), t00);
+            let lb = _mm256_fmadd_pd(fs, _mm256_sub_pd(t11, t01), t01);
+            let tk = _mm256_fmadd_pd(fq, _mm256_sub_pd(lb, la), la);
+            // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
+            let w = _mm256_mul_pd(alpha, _mm256_fmadd_pd(splat(e.kd), tk, splat(e.ka)));
+            let tr = if e.front_to_back {
+                _mm256_sub_pd(splat(1.0), acc)
+            } else {
+                _mm256_sub_pd(splat(1.0), alpha)
+            };
+            let planes = [
+                px.red.as_mut_ptr().add(i),
+                px.green.as_mut_ptr().add(i),
+                px.blue.as_mut_ptr().add(i),
+            ];
+            for (c, &ptr) in planes.iter().enumerate() {
+                let src = _mm256_mul_pd(w, at(e.rgb0[c], e.rgb_slope[c]));
+                let dst = _mm256_loadu_pd(ptr);
+                let out = if e.front_to_back {
+                    _mm256_fmadd_pd(tr, src, dst)
+                } else {
+                    _mm256_fmadd_pd(tr, dst, src)
+                };
+                _mm256_storeu_pd(ptr, _mm256_blendv_pd(dst, out, opaque));
+            }
+            let out = if e.front_to_back {
+                _mm256_fmadd_pd(tr, alpha, acc)
+            } else {
+                _mm256_fmadd_pd(tr, acc, alpha)
+            };
+            _mm256_storeu_pd(aptr, _mm256_blendv_pd(acc, out, opaque));
+            i += 4;
         }
-        let out = if e.front_to_back {
-            _mm256_fmadd_pd(tr, alpha, acc)
-        } else {
-            _mm256_fmadd_pd(tr, acc, alpha)
-        };
-        _mm256_storeu_pd(aptr, _mm256_blendv_pd(acc, out, opaque));
-        i += 4;
+        if i <= x1 {
+            n += scalar_tail(px, i, x1);
+        }
+        n
     }
-    if i <= x1 {
-        n += scalar_tail(px, i, x1);
-    }
-    n
 }
 
 #[cfg(test)]
@@ -599,12 +694,19 @@ mod tests {
     use super::*;
 
     /// [`transmit4`] on four lanes, for the tests.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
     unsafe fn transmit_lanes(a: [f64; 4], e: [f64; 4]) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        let t = transmit4(_mm256_loadu_pd(a.as_ptr()), _mm256_loadu_pd(e.as_ptr()));
-        _mm256_storeu_pd(out.as_mut_ptr(), t);
-        out
+        // SAFETY: the caller guarantees AVX2 and FMA; the loads and the store
+        // are of four-element arrays.
+        unsafe {
+            let mut out = [0.0; 4];
+            let t = transmit4(_mm256_loadu_pd(a.as_ptr()), _mm256_loadu_pd(e.as_ptr()));
+            _mm256_storeu_pd(out.as_mut_ptr(), t);
+            out
+        }
     }
 
     /// The vector `(1 − A)^e` is the scalar one up to rounding (1e-12: its
