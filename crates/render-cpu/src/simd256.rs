@@ -26,29 +26,52 @@ use crate::field::{APRON, BRICK};
 use crate::passes::{Pixels, MAX_BLOCK};
 use crate::simd::{lanes_below, narrow, transmit4, BlockSlice, EyeRow, LightKernel, LightSlice};
 
+/// `x` in all four lanes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn sp(x: f64) -> __m256d {
-    _mm256_set1_pd(x)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_set1_pd(x) }
 }
 
 /// Lanes of 4-bit mask `b` as a vector mask.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn expand(b: u8) -> __m256d {
-    let bits = _mm256_setr_epi64x(1, 2, 4, 8);
-    let set = _mm256_and_si256(_mm256_set1_epi64x(b as i64), bits);
-    _mm256_castsi256_pd(_mm256_cmpeq_epi64(set, bits))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let bits = _mm256_setr_epi64x(1, 2, 4, 8);
+        let set = _mm256_and_si256(_mm256_set1_epi64x(b as i64), bits);
+        _mm256_castsi256_pd(_mm256_cmpeq_epi64(set, bits))
+    }
 }
 
 /// A vector mask as a 4-bit mask.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn bits(m: __m256d) -> u8 {
-    _mm256_movemask_pd(m) as u8
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_movemask_pd(m) as u8 }
 }
 
 /// Lanes of `m` where `a op b`.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
-    _mm256_and_pd(m, _mm256_cmp_pd::<OP>(a, b))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_and_pd(m, _mm256_cmp_pd::<OP>(a, b)) }
 }
 
 /// Lanes whose index `iv` lies in `x0..=x1` (none where `x0 > x1`), as
@@ -56,10 +79,17 @@ unsafe fn cmp<const OP: i32>(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
 /// mask and its expansion, for every group and slice. The bounds come as
 /// `f64`, converted once a block ([`span_bounds`]): without AVX-512 a
 /// `usize` takes six instructions to convert.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn span_mask(iv: __m256d, (x0, x1): (f64, f64)) -> __m256d {
-    let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(iv, sp(x0));
-    _mm256_and_pd(lo, _mm256_cmp_pd::<_CMP_LE_OQ>(iv, sp(x1)))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(iv, sp(x0));
+        _mm256_and_pd(lo, _mm256_cmp_pd::<_CMP_LE_OQ>(iv, sp(x1)))
+    }
 }
 
 /// A block's slice that covers the columns `x0..=x1` of its row.
@@ -93,65 +123,118 @@ fn span_bounds<S: Span>(slices: &[S]) -> [(f64, f64); MAX_BLOCK] {
 }
 
 /// `i, i + 1, i + 2, i + 3` as `f64` lanes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn iota(i: usize) -> __m256d {
-    _mm256_add_pd(sp(i as f64), _mm256_setr_pd(0., 1., 2., 3.))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_add_pd(sp(i as f64), _mm256_setr_pd(0., 1., 2., 3.)) }
 }
 
 /// Four `f64` at `p` in the lanes of `m` (the others 0, and not read).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `p` must be valid for reads of the
+/// lanes of `m` (of `p..p + 4` where `m` is `0xf`).
 #[inline(always)]
 unsafe fn load(m: u8, p: *const f64) -> __m256d {
-    if m == 0xf {
-        _mm256_loadu_pd(p)
-    } else {
-        _mm256_maskload_pd(p, _mm256_castpd_si256(expand(m)))
+    // SAFETY: the caller guarantees AVX2 and FMA and that `p` may be read in
+    // the lanes of `m`; the masked load reads no other lane.
+    unsafe {
+        if m == 0xf {
+            _mm256_loadu_pd(p)
+        } else {
+            _mm256_maskload_pd(p, _mm256_castpd_si256(expand(m)))
+        }
     }
 }
 
 /// `v` into the lanes of `m` at `p` (the others not written).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `p` must be valid for writes of the
+/// lanes of `m` (of `p..p + 4` where `m` is `0xf`).
 #[inline(always)]
 unsafe fn store(m: u8, p: *mut f64, v: __m256d) {
-    if m == 0xf {
-        _mm256_storeu_pd(p, v)
-    } else {
-        _mm256_maskstore_pd(p, _mm256_castpd_si256(expand(m)), v)
+    // SAFETY: the caller guarantees AVX2 and FMA and that `p` may be written
+    // in the lanes of `m`; the masked store writes no other lane.
+    unsafe {
+        if m == 0xf {
+            _mm256_storeu_pd(p, v)
+        } else {
+            _mm256_maskstore_pd(p, _mm256_castpd_si256(expand(m)), v)
+        }
     }
 }
 
 /// `a + f·(b − a)` in four lanes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn lerp(a: __m256d, b: __m256d, f: __m256d) -> __m256d {
-    _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_fmadd_pd(f, _mm256_sub_pd(b, a), a) }
 }
 
 /// Four `u16` voxel pairs `(x, x + 1)` gathered as 32-bit elements at
 /// `data + idx` (lanes of `m`).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `data[idx..idx + 2]` must lie in
+/// `data` for every lane of `m`.
 #[inline(always)]
 unsafe fn pairs16(data: &[u16], idx: __m128i, m: __m128i) -> __m128i {
-    _mm_mask_i32gather_epi32::<2>(_mm_setzero_si128(), data.as_ptr() as *const i32, idx, m)
+    // SAFETY: the caller guarantees AVX2 and FMA and that every lane of `m`
+    // reads `data[idx..idx + 2]`, inside `data`; the other lanes read
+    // nothing.
+    unsafe {
+        _mm_mask_i32gather_epi32::<2>(_mm_setzero_si128(), data.as_ptr() as *const i32, idx, m)
+    }
 }
 
 /// Four lanes' `u16` voxel pairs `q` interpolated at fractions `fx`.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn lerp16(q: __m128i, fx: __m256d) -> __m256d {
-    let lo = _mm256_cvtepi32_pd(_mm_and_si128(q, _mm_set1_epi32(0xffff)));
-    let hi = _mm256_cvtepi32_pd(_mm_srli_epi32::<16>(q));
-    lerp(lo, hi, fx)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let lo = _mm256_cvtepi32_pd(_mm_and_si128(q, _mm_set1_epi32(0xffff)));
+        let hi = _mm256_cvtepi32_pd(_mm_srli_epi32::<16>(q));
+        lerp(lo, hi, fx)
+    }
 }
 
 /// The trilinear interpolation of four lanes' `u16` pairs `c` (rows
 /// `y, y + 1` of layers `z, z + 1`).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn trilinear16(c: [__m128i; 4], fx: __m256d, fy: __m256d, fz: __m256d) -> __m256d {
-    let (c00, c10) = (lerp16(c[0], fx), lerp16(c[1], fx));
-    let (c01, c11) = (lerp16(c[2], fx), lerp16(c[3], fx));
-    lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let (c00, c10) = (lerp16(c[0], fx), lerp16(c[1], fx));
+        let (c01, c11) = (lerp16(c[2], fx), lerp16(c[3], fx));
+        lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    }
 }
 
 /// The trilinear interpolation of four lanes from the bricked `f32` copy
 /// `d` at voxel offsets `base` (lanes of `m`): `f32` pairs of rows
 /// `y, y + 1` of layers `z, z + 1`, in that order (the four-lane and the
 /// pair sampler both take it, so they agree bit for bit).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and every lane of `m` must index a voxel
+/// of the bricked copy `d` at `x, y, z < BRICK` in its brick.
 #[inline(always)]
 unsafe fn trilinear32(
     d: &[f32],
@@ -161,30 +244,45 @@ unsafe fn trilinear32(
     fy: __m256d,
     fz: __m256d,
 ) -> __m256d {
-    const A: i32 = APRON as i32;
-    let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
-    let (c00, c10) = (pairs32(d, base, m, fx), pairs32(d, at(A), m, fx));
-    let (c01, c11) = (
-        pairs32(d, at(A * A), m, fx),
-        pairs32(d, at(A * A + A), m, fx),
-    );
-    lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    // SAFETY: the caller guarantees AVX2 and FMA and, in the lanes of `m`, a
+    // voxel at `x, y, z < BRICK` in its brick of `APRON³`: the pairs from it
+    // and from its neighbours `+ A`, `+ A²`, `+ A² + A` stay in that brick,
+    // inside `d`.
+    unsafe {
+        const A: i32 = APRON as i32;
+        let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
+        let (c00, c10) = (pairs32(d, base, m, fx), pairs32(d, at(A), m, fx));
+        let (c01, c11) = (
+            pairs32(d, at(A * A), m, fx),
+            pairs32(d, at(A * A + A), m, fx),
+        );
+        lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    }
 }
 
 /// Four `f32` voxel pairs gathered as 64-bit elements, likewise.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `data[idx..idx + 2]` must lie in
+/// `data` for every lane of `m`.
 #[inline(always)]
 unsafe fn pairs32(data: &[f32], idx: __m128i, m: __m256d, fx: __m256d) -> __m256d {
-    let q = _mm256_mask_i32gather_epi64::<4>(
-        _mm256_setzero_si256(),
-        data.as_ptr() as *const i64,
-        idx,
-        _mm256_castpd_si256(m),
-    );
-    // Even 32-bit elements (the lower voxels) to the low half.
-    let q = _mm256_permutevar8x32_epi32(q, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
-    let lo = _mm256_cvtps_pd(_mm_castsi128_ps(_mm256_castsi256_si128(q)));
-    let hi = _mm256_cvtps_pd(_mm_castsi128_ps(_mm256_extracti128_si256::<1>(q)));
-    lerp(lo, hi, fx)
+    // SAFETY: the caller guarantees AVX2 and FMA and that every lane of `m`
+    // reads `data[idx..idx + 2]`, inside `data`; the other lanes read
+    // nothing.
+    unsafe {
+        let q = _mm256_mask_i32gather_epi64::<4>(
+            _mm256_setzero_si256(),
+            data.as_ptr() as *const i64,
+            idx,
+            _mm256_castpd_si256(m),
+        );
+        // Even 32-bit elements (the lower voxels) to the low half.
+        let q = _mm256_permutevar8x32_epi32(q, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
+        let lo = _mm256_cvtps_pd(_mm_castsi128_ps(_mm256_castsi256_si128(q)));
+        let hi = _mm256_cvtps_pd(_mm_castsi128_ps(_mm256_extracti128_si256::<1>(q)));
+        lerp(lo, hi, fx)
+    }
 }
 
 /// The texel pairs `(t[i], t[i + 1])` of four lanes' indices `i` (each
@@ -193,44 +291,73 @@ unsafe fn pairs32(data: &[f32], idx: __m128i, m: __m256d, fx: __m256d) -> __m256
 /// about twice as long as four loads on Zen 3 (a probe: 2.4–4.3 ns a
 /// gather against 1.2–2.2 ns). (The voxel gathers done as loads measured
 /// slower in the renderer: 1.02–1.10.)
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and every lane of `idx` must be at least 0
+/// with `idx + 1 < t.len()`.
 #[inline(always)]
 unsafe fn texel_pairs(t: &[f64], idx: __m128i) -> (__m256d, __m256d) {
-    let lo = _mm_cvtsi128_si64(idx) as u64;
-    let hi = _mm_extract_epi64::<1>(idx) as u64;
-    let p = t.as_ptr();
-    let at = |i: u64| p.add(i as u32 as usize);
-    // Lanes 0 and 2, then 1 and 3, each a (first, second) pair.
-    let even = _mm256_loadu2_m128d(at(hi), at(lo));
-    let odd = _mm256_loadu2_m128d(at(hi >> 32), at(lo >> 32));
-    (_mm256_unpacklo_pd(even, odd), _mm256_unpackhi_pd(even, odd))
+    // SAFETY: the caller guarantees AVX2 and FMA and `0 ≤ idx < t.len() − 1`
+    // in every lane, so each load of `t[idx..idx + 2]` stays in `t`.
+    unsafe {
+        let lo = _mm_cvtsi128_si64(idx) as u64;
+        let hi = _mm_extract_epi64::<1>(idx) as u64;
+        let p = t.as_ptr();
+        let at = |i: u64| p.add(i as u32 as usize);
+        // Lanes 0 and 2, then 1 and 3, each a (first, second) pair.
+        let even = _mm256_loadu2_m128d(at(hi), at(lo));
+        let odd = _mm256_loadu2_m128d(at(hi >> 32), at(lo >> 32));
+        (_mm256_unpacklo_pd(even, odd), _mm256_unpackhi_pd(even, odd))
+    }
 }
 
 /// Voxel index `v` along an axis to the held index of the lower neighbour
 /// and the fraction, as `crate::simd512`'s `brick_axis` (only for owned
 /// lanes; the gathers load nothing for the others).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn brick_axis(v: __m256d, origin: usize) -> (__m256d, __m256d) {
-    let (fl, frac) = floor_frac(v);
-    (_mm256_sub_pd(fl, sp(origin as f64)), frac)
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let (fl, frac) = floor_frac(v);
+        (_mm256_sub_pd(fl, sp(origin as f64)), frac)
+    }
 }
 
 /// `max(⌊v⌋, 0)` and the fraction `v − ⌊v⌋`, 0 where `v < 0` (clamp to
 /// edge): both from `max(v, 0)`, three vector operations instead of four
 /// and the `max` on the index (the kernels are bound by their vector
 /// operations). (A NaN lane, never owned, gives 0 and 0.)
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn floor_frac(v: __m256d) -> (__m256d, __m256d) {
-    let c = _mm256_max_pd(v, sp(0.0));
-    let fl = _mm256_floor_pd(c);
-    (fl, _mm256_sub_pd(c, fl))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let c = _mm256_max_pd(v, sp(0.0));
+        let fl = _mm256_floor_pd(c);
+        (fl, _mm256_sub_pd(c, fl))
+    }
 }
 
 /// A held index to its brick and its place in the brick, `(⌊i/B⌋, i mod B)`,
 /// exact in `f64`.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn split_brick(held: __m256d) -> (__m256d, __m256d) {
-    let b = _mm256_floor_pd(_mm256_mul_pd(held, sp(1.0 / BRICK as f64)));
-    (b, _mm256_fnmadd_pd(b, sp(BRICK as f64), held))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let b = _mm256_floor_pd(_mm256_mul_pd(held, sp(1.0 / BRICK as f64)));
+        (b, _mm256_fnmadd_pd(b, sp(BRICK as f64), held))
+    }
 }
 
 impl LightKernel<'_> {
@@ -240,70 +367,99 @@ impl LightKernel<'_> {
     }
 
     /// The lanes of `m` whose voxel indices `v` the region owns.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
     #[inline(always)]
     unsafe fn owned(&self, v: [__m256d; 3], mut m: __m256d) -> __m256d {
-        for (a, &va) in v.iter().enumerate() {
-            m = cmp::<_CMP_GE_OQ>(m, va, sp(self.vlo[a]));
-            m = cmp::<_CMP_LT_OQ>(m, va, sp(self.owned_below(a)));
+        // SAFETY: register operations only, and the caller guarantees AVX2
+        // and FMA.
+        unsafe {
+            for (a, &va) in v.iter().enumerate() {
+                m = cmp::<_CMP_GE_OQ>(m, va, sp(self.vlo[a]));
+                m = cmp::<_CMP_LT_OQ>(m, va, sp(self.owned_below(a)));
+            }
+            m
         }
-        m
     }
 
     /// Densities at four voxel indices `v` for the lanes of `m` the region
     /// owns outside empty bricks, and those lanes (all clear: none left).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `self.fits256()`, and `self` must be
+    /// as [`LightKernel`] says.
     #[inline(always)]
     unsafe fn owned_density(&self, v: [__m256d; 3], m: __m256d) -> (__m256d, __m256d) {
-        let m = self.owned(v, m);
-        if bits(m) == 0 {
-            return (sp(0.0), m);
-        }
-        if self.has_bricks() {
-            return self.bricked_density(v, m);
-        }
-        match self.density4(v, m) {
-            Some(r) => r,
-            None => (sp(0.0), _mm256_setzero_pd()),
+        // SAFETY: the caller guarantees AVX2 and FMA and the kernel's
+        // conditions, which `bricked_density` (for the owned lanes it passes)
+        // and `density4` need.
+        unsafe {
+            let m = self.owned(v, m);
+            if bits(m) == 0 {
+                return (sp(0.0), m);
+            }
+            if self.has_bricks() {
+                return self.bricked_density(v, m);
+            }
+            match self.density4(v, m) {
+                Some(r) => r,
+                None => (sp(0.0), _mm256_setzero_pd()),
+            }
         }
     }
 
     /// [`Self::owned_density`] from the bricked copy, for owned lanes `m`
     /// (indices formed in `f64`, exact, and converted once).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `self.fits256()`, `self` as
+    /// [`LightKernel`] says with a bricked copy, and `m` only lanes the
+    /// region owns.
     #[inline(always)]
     unsafe fn bricked_density(&self, v: [__m256d; 3], m: __m256d) -> (__m256d, __m256d) {
-        let axis = |a: usize| brick_axis(v[a], self.origin[a]);
-        let ((hx, fx), (hy, fy), (hz, fz)) = (axis(0), axis(1), axis(2));
-        let ((bx, lx), (by, ly), (bz, lz)) = (split_brick(hx), split_brick(hy), split_brick(hz));
-        let (nbx, nby) = (self.bricks[0] as f64, self.bricks[1] as f64);
-        let brick = _mm256_fmadd_pd(_mm256_fmadd_pd(bz, sp(nby), by), sp(nbx), bx);
-        let m32 = narrow(m);
-        let mut full = m;
-        if !self.empty.is_empty() {
-            let e = _mm_mask_i32gather_epi32::<4>(
-                _mm_setzero_si128(),
-                self.empty.as_ptr(),
-                _mm256_cvttpd_epi32(brick),
-                m32,
-            );
-            let clear = _mm256_cvtepi32_epi64(_mm_cmpeq_epi32(e, _mm_setzero_si128()));
-            full = _mm256_and_pd(m, _mm256_castsi256_pd(clear));
-            // Groups wholly in empty bricks skip their voxel reads.
-            if bits(full) == 0 {
-                return (sp(0.0), full);
+        // SAFETY: the caller guarantees AVX2 and FMA, the kernel's conditions
+        // and owned lanes `m`, whose lower neighbours are held voxels: their
+        // bricks are in `empty`'s grid, and their pairs in the bricked copy
+        // (at `x, y, z < BRICK` in the brick, for `pairs16` and
+        // `trilinear32`). The gathers read only the lanes of `m`.
+        unsafe {
+            let axis = |a: usize| brick_axis(v[a], self.origin[a]);
+            let ((hx, fx), (hy, fy), (hz, fz)) = (axis(0), axis(1), axis(2));
+            let ((bx, lx), (by, ly), (bz, lz)) =
+                (split_brick(hx), split_brick(hy), split_brick(hz));
+            let (nbx, nby) = (self.bricks[0] as f64, self.bricks[1] as f64);
+            let brick = _mm256_fmadd_pd(_mm256_fmadd_pd(bz, sp(nby), by), sp(nbx), bx);
+            let m32 = narrow(m);
+            let mut full = m;
+            if !self.empty.is_empty() {
+                let e = _mm_mask_i32gather_epi32::<4>(
+                    _mm_setzero_si128(),
+                    self.empty.as_ptr(),
+                    _mm256_cvttpd_epi32(brick),
+                    m32,
+                );
+                let clear = _mm256_cvtepi32_epi64(_mm_cmpeq_epi32(e, _mm_setzero_si128()));
+                full = _mm256_and_pd(m, _mm256_castsi256_pd(clear));
+                // Groups wholly in empty bricks skip their voxel reads.
+                if bits(full) == 0 {
+                    return (sp(0.0), full);
+                }
             }
+            const A: i32 = APRON as i32;
+            let a = A as f64;
+            let local = _mm256_fmadd_pd(lz, sp(a * a), _mm256_fmadd_pd(ly, sp(a), lx));
+            let base = _mm256_cvttpd_epi32(_mm256_fmadd_pd(brick, sp(a * a * a), local));
+            if !self.bricked16.is_empty() {
+                // Four gathers of u16 pairs (x, x + 1), and q/levels at the end.
+                let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
+                let d = &self.bricked16;
+                let c = [base, at(A), at(A * A), at(A * A + A)].map(|i| pairs16(d, i, m32));
+                let q = trilinear16(c, fx, fy, fz);
+                return (_mm256_mul_pd(q, sp(self.inv_levels)), full);
+            }
+            (trilinear32(self.bricked, base, m, fx, fy, fz), full)
         }
-        const A: i32 = APRON as i32;
-        let a = A as f64;
-        let local = _mm256_fmadd_pd(lz, sp(a * a), _mm256_fmadd_pd(ly, sp(a), lx));
-        let base = _mm256_cvttpd_epi32(_mm256_fmadd_pd(brick, sp(a * a * a), local));
-        if !self.bricked16.is_empty() {
-            // Four gathers of u16 pairs (x, x + 1), and q/levels at the end.
-            let at = |o: i32| _mm_add_epi32(base, _mm_set1_epi32(o));
-            let d = &self.bricked16;
-            let c = [base, at(A), at(A * A), at(A * A + A)].map(|i| pairs16(d, i, m32));
-            let q = trilinear16(c, fx, fy, fz);
-            return (_mm256_mul_pd(q, sp(self.inv_levels)), full);
-        }
-        (trilinear32(self.bricked, base, m, fx, fy, fz), full)
     }
 }
 
@@ -314,6 +470,10 @@ impl LightKernel<'_> {
     /// their layout), and the voxels come by eight-wide gathers of `u16`
     /// pairs or four-wide ones of `f32` pairs; the interpolation is the
     /// four-lane one, so the densities are bit-identical.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `self.fits256()`, and `self` must be
+    /// as [`LightKernel`] says.
     #[inline(always)]
     unsafe fn owned_density_pair(
         &self,
@@ -322,118 +482,155 @@ impl LightKernel<'_> {
         vb: [__m256d; 3],
         mb: __m256d,
     ) -> [(__m256d, __m256d); 2] {
-        if !self.has_bricks() {
-            return [self.owned_density(va, ma), self.owned_density(vb, mb)];
-        }
-        let (ma, mb) = (self.owned(va, ma), self.owned(vb, mb));
-        let none = [(sp(0.0), _mm256_setzero_pd()); 2];
-        if bits(_mm256_or_pd(ma, mb)) == 0 {
-            return none;
-        }
-        // Per axis: the held index `max(⌊v⌋, 0) − origin` in i32 lanes (the
-        // floor converts exactly) and the fractions, per half, in f64.
-        let mut held = [_mm256_setzero_si256(); 3];
-        let mut frac = [[sp(0.0); 2]; 3];
-        for a in 0..3 {
-            let (fla, fa) = floor_frac(va[a]);
-            let (flb, fb) = floor_frac(vb[a]);
-            let fl = _mm256_set_m128i(_mm256_cvttpd_epi32(flb), _mm256_cvttpd_epi32(fla));
-            held[a] = _mm256_sub_epi32(fl, _mm256_set1_epi32(self.origin[a] as i32));
-            frac[a] = [fa, fb];
-        }
-        let ((bx, lx), (by, ly), (bz, lz)) = (split8(held[0]), split8(held[1]), split8(held[2]));
-        let brick = _mm256_add_epi32(
-            mul8(
-                _mm256_add_epi32(mul8(bz, self.bricks[1]), by),
-                self.bricks[0],
-            ),
-            bx,
-        );
-        let mut full = _mm256_set_m128i(narrow(mb), narrow(ma));
-        if !self.empty.is_empty() {
-            let zero = _mm256_setzero_si256();
-            let e = _mm256_mask_i32gather_epi32::<4>(zero, self.empty.as_ptr(), brick, full);
-            // Lanes whose brick is not empty; groups wholly in empty
-            // bricks skip their voxel reads.
-            full = _mm256_and_si256(full, _mm256_cmpeq_epi32(e, zero));
-            if _mm256_testz_si256(full, full) != 0 {
+        // SAFETY: the caller guarantees AVX2 and FMA and the kernel's
+        // conditions; the gathers read only the lanes `owned` leaves, whose
+        // lower neighbours are held voxels: their bricks are in `empty`'s
+        // grid, and their pairs (at `x, y, z < BRICK` in the brick) in the
+        // bricked copy. Without one, `owned_density`, under the same
+        // conditions.
+        unsafe {
+            if !self.has_bricks() {
+                return [self.owned_density(va, ma), self.owned_density(vb, mb)];
+            }
+            let (ma, mb) = (self.owned(va, ma), self.owned(vb, mb));
+            let none = [(sp(0.0), _mm256_setzero_pd()); 2];
+            if bits(_mm256_or_pd(ma, mb)) == 0 {
                 return none;
             }
-        }
-        let fa = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(full)));
-        let fb = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(full)));
-        const A: usize = APRON;
-        let local = _mm256_add_epi32(mul8(_mm256_add_epi32(mul8(lz, A), ly), A), lx);
-        let base = _mm256_add_epi32(mul8(brick, A * A * A), local);
-        if self.bricked16.is_empty() {
-            // `f32` pairs (x, x + 1) as 64-bit elements, a half at a time.
-            let d = self.bricked;
-            let (lo, hi) = (
-                _mm256_castsi256_si128(base),
-                _mm256_extracti128_si256::<1>(base),
+            // Per axis: the held index `max(⌊v⌋, 0) − origin` in i32 lanes (the
+            // floor converts exactly) and the fractions, per half, in f64.
+            let mut held = [_mm256_setzero_si256(); 3];
+            let mut frac = [[sp(0.0); 2]; 3];
+            for a in 0..3 {
+                let (fla, fa) = floor_frac(va[a]);
+                let (flb, fb) = floor_frac(vb[a]);
+                let fl = _mm256_set_m128i(_mm256_cvttpd_epi32(flb), _mm256_cvttpd_epi32(fla));
+                held[a] = _mm256_sub_epi32(fl, _mm256_set1_epi32(self.origin[a] as i32));
+                frac[a] = [fa, fb];
+            }
+            let ((bx, lx), (by, ly), (bz, lz)) =
+                (split8(held[0]), split8(held[1]), split8(held[2]));
+            let brick = _mm256_add_epi32(
+                mul8(
+                    _mm256_add_epi32(mul8(bz, self.bricks[1]), by),
+                    self.bricks[0],
+                ),
+                bx,
             );
-            let da = trilinear32(d, lo, fa, frac[0][0], frac[1][0], frac[2][0]);
-            let db = trilinear32(d, hi, fb, frac[0][1], frac[1][1], frac[2][1]);
-            return [(da, fa), (db, fb)];
+            let mut full = _mm256_set_m128i(narrow(mb), narrow(ma));
+            if !self.empty.is_empty() {
+                let zero = _mm256_setzero_si256();
+                let e = _mm256_mask_i32gather_epi32::<4>(zero, self.empty.as_ptr(), brick, full);
+                // Lanes whose brick is not empty; groups wholly in empty
+                // bricks skip their voxel reads.
+                full = _mm256_and_si256(full, _mm256_cmpeq_epi32(e, zero));
+                if _mm256_testz_si256(full, full) != 0 {
+                    return none;
+                }
+            }
+            let fa = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(full)));
+            let fb =
+                _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(full)));
+            const A: usize = APRON;
+            let local = _mm256_add_epi32(mul8(_mm256_add_epi32(mul8(lz, A), ly), A), lx);
+            let base = _mm256_add_epi32(mul8(brick, A * A * A), local);
+            if self.bricked16.is_empty() {
+                // `f32` pairs (x, x + 1) as 64-bit elements, a half at a time.
+                let d = self.bricked;
+                let (lo, hi) = (
+                    _mm256_castsi256_si128(base),
+                    _mm256_extracti128_si256::<1>(base),
+                );
+                let da = trilinear32(d, lo, fa, frac[0][0], frac[1][0], frac[2][0]);
+                let db = trilinear32(d, hi, fb, frac[0][1], frac[1][1], frac[2][1]);
+                return [(da, fa), (db, fb)];
+            }
+            let d = self.bricked16.as_ptr() as *const i32;
+            let q = [
+                pairs16x8(d, base, 0, full),
+                pairs16x8(d, base, A, full),
+                pairs16x8(d, base, A * A, full),
+                pairs16x8(d, base, A * A + A, full),
+            ];
+            // Written out, not `q.map(…)`: as a closure these intrinsics were
+            // not inlined into the AVX2 caller but called (`objdump` showed the
+            // calls; the first build of this sampler took 2.7 times as long a
+            // frame).
+            let lo = [
+                _mm256_castsi256_si128(q[0]),
+                _mm256_castsi256_si128(q[1]),
+                _mm256_castsi256_si128(q[2]),
+                _mm256_castsi256_si128(q[3]),
+            ];
+            let hi = [
+                _mm256_extracti128_si256::<1>(q[0]),
+                _mm256_extracti128_si256::<1>(q[1]),
+                _mm256_extracti128_si256::<1>(q[2]),
+                _mm256_extracti128_si256::<1>(q[3]),
+            ];
+            let inv = sp(self.inv_levels);
+            let da = _mm256_mul_pd(trilinear16(lo, frac[0][0], frac[1][0], frac[2][0]), inv);
+            let db = _mm256_mul_pd(trilinear16(hi, frac[0][1], frac[1][1], frac[2][1]), inv);
+            [(da, fa), (db, fb)]
         }
-        let d = self.bricked16.as_ptr() as *const i32;
-        let q = [
-            pairs16x8(d, base, 0, full),
-            pairs16x8(d, base, A, full),
-            pairs16x8(d, base, A * A, full),
-            pairs16x8(d, base, A * A + A, full),
-        ];
-        // Written out, not `q.map(…)`: as a closure these intrinsics were
-        // not inlined into the AVX2 caller but called (`objdump` showed the
-        // calls; the first build of this sampler took 2.7 times as long a
-        // frame).
-        let lo = [
-            _mm256_castsi256_si128(q[0]),
-            _mm256_castsi256_si128(q[1]),
-            _mm256_castsi256_si128(q[2]),
-            _mm256_castsi256_si128(q[3]),
-        ];
-        let hi = [
-            _mm256_extracti128_si256::<1>(q[0]),
-            _mm256_extracti128_si256::<1>(q[1]),
-            _mm256_extracti128_si256::<1>(q[2]),
-            _mm256_extracti128_si256::<1>(q[3]),
-        ];
-        let inv = sp(self.inv_levels);
-        let da = _mm256_mul_pd(trilinear16(lo, frac[0][0], frac[1][0], frac[2][0]), inv);
-        let db = _mm256_mul_pd(trilinear16(hi, frac[0][1], frac[1][1], frac[2][1]), inv);
-        [(da, fa), (db, fb)]
     }
 }
 
 /// Held indices (eight `i32` lanes) to their brick and place in it.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn split8(h: __m256i) -> (__m256i, __m256i) {
-    const SHIFT: i32 = BRICK.trailing_zeros() as i32;
-    const _: () = assert!(BRICK.is_power_of_two());
-    let low = _mm256_set1_epi32(BRICK as i32 - 1);
-    (_mm256_srli_epi32::<SHIFT>(h), _mm256_and_si256(h, low))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        const SHIFT: i32 = BRICK.trailing_zeros() as i32;
+        const _: () = assert!(BRICK.is_power_of_two());
+        let low = _mm256_set1_epi32(BRICK as i32 - 1);
+        (_mm256_srli_epi32::<SHIFT>(h), _mm256_and_si256(h, low))
+    }
 }
 
 /// `x · c` in eight `i32` lanes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn mul8(x: __m256i, c: usize) -> __m256i {
-    _mm256_mullo_epi32(x, _mm256_set1_epi32(c as i32))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe { _mm256_mullo_epi32(x, _mm256_set1_epi32(c as i32)) }
 }
 
 /// Eight `u16` voxel pairs at `d + base + o` (lanes of `m`), as 32-bit elements.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and in every lane of `m`, the two `u16` at
+/// `base + o` must lie in the bricked copy `d` points into.
 #[inline(always)]
 unsafe fn pairs16x8(d: *const i32, base: __m256i, o: usize, m: __m256i) -> __m256i {
-    let idx = _mm256_add_epi32(base, _mm256_set1_epi32(o as i32));
-    _mm256_mask_i32gather_epi32::<2>(_mm256_setzero_si256(), d, idx, m)
+    // SAFETY: the caller guarantees AVX2 and FMA and that every lane of `m`
+    // reads two `u16` inside the copy at `d`; the other lanes read nothing.
+    unsafe {
+        let idx = _mm256_add_epi32(base, _mm256_set1_epi32(o as i32));
+        _mm256_mask_i32gather_epi32::<2>(_mm256_setzero_si256(), d, idx, m)
+    }
 }
 
 /// Lanes of `m` whose density `d` may have non-zero opacity (outside the
 /// curves' end runs of zero opacity).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn may_show(f: &Fine, d: __m256d, m: __m256d) -> __m256d {
-    let m = cmp::<_CMP_GE_OQ>(m, d, sp(f.zero_below));
-    cmp::<_CMP_LT_OQ>(m, d, sp(f.zero_above))
+    // SAFETY: register operations only, and the caller guarantees AVX2 and
+    // FMA.
+    unsafe {
+        let m = cmp::<_CMP_GE_OQ>(m, d, sp(f.zero_below));
+        cmp::<_CMP_LT_OQ>(m, d, sp(f.zero_above))
+    }
 }
 
 /// The curve segment of four densities: an index into the fine binning's
@@ -469,51 +666,64 @@ fn in_registers(f: &Fine) -> Option<&Few> {
 /// (clamped to the first and last control point), by one compare per end
 /// (no memory reads); else by the fine binning: `start + (d ≥ next)`,
 /// then on through `ends` where a bin holds several starts.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `f` must be tables of
+/// `Classifier::fine`.
 #[inline(always)]
 unsafe fn segment(f: &Fine, d: __m256d, m: __m256d) -> Seg<'_> {
-    if let Some(few) = in_registers(f) {
-        let d = _mm256_min_pd(_mm256_max_pd(d, sp(few.lo)), sp(few.hi));
-        let mut s = _mm256_setzero_si256();
-        for &end in &few.ends[..few.segments - 1] {
-            // Lanes are −1 where set: subtracting them adds one.
-            let up = _mm256_cmp_pd::<_CMP_GE_OQ>(d, sp(end));
-            s = _mm256_sub_epi64(s, _mm256_castpd_si256(up));
-        }
-        let lo = _mm256_slli_epi64::<1>(s);
-        let hi = _mm256_slli_epi64::<32>(_mm256_add_epi64(lo, _mm256_set1_epi64x(1)));
-        return Seg::Regs {
-            few,
-            pair: _mm256_or_si256(lo, hi),
-            bit2: _mm256_castsi256_pd(_mm256_slli_epi64::<61>(s)),
-            bit3: _mm256_castsi256_pd(_mm256_slli_epi64::<60>(s)),
-            d,
-        };
-    }
-    let top = f.bins as f64 - 1.0;
-    // `max` gives its second operand for NaN, so every index is in range.
-    let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
-        _mm256_max_pd(_mm256_mul_pd(d, sp(f.bins as f64)), sp(0.0)),
-        sp(top),
-    ));
-    let m32 = narrow(m);
-    let start = _mm_mask_i32gather_epi32::<4>(_mm_setzero_si128(), f.start.as_ptr(), bin, m32);
-    let next = _mm256_mask_i32gather_pd::<8>(sp(0.0), f.next.as_ptr(), bin, m);
-    let mut s = _mm_sub_epi32(start, narrow(cmp::<_CMP_GE_OQ>(m, d, next)));
-    if !f.exact {
-        loop {
-            let end = _mm256_mask_i32gather_pd::<8>(sp(f64::INFINITY), f.ends.as_ptr(), s, m);
-            let up = cmp::<_CMP_GE_OQ>(m, d, end);
-            if bits(up) == 0 {
-                break;
+    // SAFETY: the caller guarantees AVX2 and FMA and tables of
+    // `Classifier::fine`: `bin` is clamped to `0..bins` (NaN to 0), an index
+    // of `start` and `next`, and the walk through `ends` stops at its final
+    // `+∞`; the gathers read only the lanes of `m`.
+    unsafe {
+        if let Some(few) = in_registers(f) {
+            let d = _mm256_min_pd(_mm256_max_pd(d, sp(few.lo)), sp(few.hi));
+            let mut s = _mm256_setzero_si256();
+            for &end in &few.ends[..few.segments - 1] {
+                // Lanes are −1 where set: subtracting them adds one.
+                let up = _mm256_cmp_pd::<_CMP_GE_OQ>(d, sp(end));
+                s = _mm256_sub_epi64(s, _mm256_castpd_si256(up));
             }
-            s = _mm_sub_epi32(s, narrow(up));
+            let lo = _mm256_slli_epi64::<1>(s);
+            let hi = _mm256_slli_epi64::<32>(_mm256_add_epi64(lo, _mm256_set1_epi64x(1)));
+            return Seg::Regs {
+                few,
+                pair: _mm256_or_si256(lo, hi),
+                bit2: _mm256_castsi256_pd(_mm256_slli_epi64::<61>(s)),
+                bit3: _mm256_castsi256_pd(_mm256_slli_epi64::<60>(s)),
+                d,
+            };
         }
+        let top = f.bins as f64 - 1.0;
+        // `max` gives its second operand for NaN, so every index is in range.
+        let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
+            _mm256_max_pd(_mm256_mul_pd(d, sp(f.bins as f64)), sp(0.0)),
+            sp(top),
+        ));
+        let m32 = narrow(m);
+        let start = _mm_mask_i32gather_epi32::<4>(_mm_setzero_si128(), f.start.as_ptr(), bin, m32);
+        let next = _mm256_mask_i32gather_pd::<8>(sp(0.0), f.next.as_ptr(), bin, m);
+        let mut s = _mm_sub_epi32(start, narrow(cmp::<_CMP_GE_OQ>(m, d, next)));
+        if !f.exact {
+            loop {
+                let end = _mm256_mask_i32gather_pd::<8>(sp(f64::INFINITY), f.ends.as_ptr(), s, m);
+                let up = cmp::<_CMP_GE_OQ>(m, d, end);
+                if bits(up) == 0 {
+                    break;
+                }
+                s = _mm_sub_epi32(s, narrow(up));
+            }
+        }
+        Seg::Gather(s)
     }
-    Seg::Gather(s)
 }
 
 /// Entry `s` of a table of at most 16 `f64` (its first `segments`), by
 /// permutes of its registers and blends between them.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[inline(always)]
 unsafe fn lookup16(
     t: &[f64; 32],
@@ -522,52 +732,65 @@ unsafe fn lookup16(
     bit2: __m256d,
     bit3: __m256d,
 ) -> __m256d {
-    let reg = |r: usize| {
-        let v = _mm256_castpd_ps(_mm256_loadu_pd(t.as_ptr().add(4 * r)));
-        _mm256_castps_pd(_mm256_permutevar8x32_ps(v, pair))
-    };
-    let low = if segments > 4 {
-        _mm256_blendv_pd(reg(0), reg(1), bit2)
-    } else {
-        reg(0)
-    };
-    if segments <= 8 {
-        return low;
+    // SAFETY: the caller guarantees AVX2 and FMA; the loads read
+    // `t[4r..4r + 4]`, `r ≤ 3`, inside its 32 entries.
+    unsafe {
+        let reg = |r: usize| {
+            let v = _mm256_castpd_ps(_mm256_loadu_pd(t.as_ptr().add(4 * r)));
+            _mm256_castps_pd(_mm256_permutevar8x32_ps(v, pair))
+        };
+        let low = if segments > 4 {
+            _mm256_blendv_pd(reg(0), reg(1), bit2)
+        } else {
+            reg(0)
+        };
+        if segments <= 8 {
+            return low;
+        }
+        let high = if segments > 12 {
+            _mm256_blendv_pd(reg(2), reg(3), bit2)
+        } else {
+            reg(2)
+        };
+        _mm256_blendv_pd(low, high, bit3)
     }
-    let high = if segments > 12 {
-        _mm256_blendv_pd(reg(2), reg(3), bit2)
-    } else {
-        reg(2)
-    };
-    _mm256_blendv_pd(low, high, bit3)
 }
 
 /// Channel `c` of the curves at densities `d` in segments `s` (lanes of `m`).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `s` must come from [`segment`] on `f`
+/// with the same lanes `m`.
 #[inline(always)]
 unsafe fn channel(f: &Fine, c: usize, s: Seg<'_>, d: __m256d, m: __m256d) -> __m256d {
-    match s {
-        Seg::Regs {
-            few,
-            pair,
-            bit2,
-            bit3,
-            d,
-        } => {
-            if let Some(v) = few.constant[c] {
-                return sp(v);
-            }
-            let n = few.segments;
-            _mm256_fmadd_pd(
-                lookup16(&few.slope[c], n, pair, bit2, bit3),
+    // SAFETY: the caller guarantees AVX2 and FMA and `s` from
+    // `segment(f, _, m)`: the masked gathers read `f.c0[c]` and `f.slope[c]`
+    // at segments of `f`, in the lanes of `m` only.
+    unsafe {
+        match s {
+            Seg::Regs {
+                few,
+                pair,
+                bit2,
+                bit3,
                 d,
-                lookup16(&few.c0[c], n, pair, bit2, bit3),
-            )
+            } => {
+                if let Some(v) = few.constant[c] {
+                    return sp(v);
+                }
+                let n = few.segments;
+                _mm256_fmadd_pd(
+                    lookup16(&few.slope[c], n, pair, bit2, bit3),
+                    d,
+                    lookup16(&few.c0[c], n, pair, bit2, bit3),
+                )
+            }
+            Seg::Gather(s) => _mm256_fmadd_pd(
+                _mm256_mask_i32gather_pd::<8>(sp(0.0), f.slope[c].as_ptr(), s, m),
+                d,
+                _mm256_mask_i32gather_pd::<8>(sp(0.0), f.c0[c].as_ptr(), s, m),
+            ),
         }
-        Seg::Gather(s) => _mm256_fmadd_pd(
-            _mm256_mask_i32gather_pd::<8>(sp(0.0), f.slope[c].as_ptr(), s, m),
-            d,
-            _mm256_mask_i32gather_pd::<8>(sp(0.0), f.c0[c].as_ptr(), s, m),
-        ),
     }
 }
 
@@ -580,7 +803,8 @@ const CHUNK: usize = 256;
 /// `base + i·step` updates `T ← T·(1 − α')`. Returns the samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `k.fits256()`.
+/// The CPU must have AVX2 and FMA, `k.fits256()`, `k` as [`LightKernel`]
+/// says, and `f` its classifier's `fine()` tables.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn light_row(
     k: &LightKernel<'_>,
@@ -589,54 +813,60 @@ pub(crate) unsafe fn light_row(
     x0: usize,
     x1: usize,
 ) -> u64 {
-    assert!(x1 < row.len() || x0 > x1);
-    let (base, step) = (k.base, k.step);
-    let e = sp(k.exponent);
-    let mut n = 0u64;
-    let mut dens = [MaybeUninit::<__m256d>::uninit(); CHUNK / 4];
-    let mut masks = [0u8; CHUNK / 4];
-    let mut c0 = x0;
-    while c0 <= x1 {
-        let c1 = x1.min(c0 + CHUNK - 1);
-        let groups = (c1 + 1 - c0).div_ceil(4);
-        for g in 0..groups {
-            let i = c0 + 4 * g;
-            let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
-            let iv = iota(i);
-            let v = [
-                _mm256_fmadd_pd(iv, sp(step.x), sp(base.x)),
-                _mm256_fmadd_pd(iv, sp(step.y), sp(base.y)),
-                _mm256_fmadd_pd(iv, sp(step.z), sp(base.z)),
-            ];
-            let t = load(lanes, row.as_ptr().add(i));
-            let m = cmp::<_CMP_GE_OQ>(expand(lanes), t, sp(k.stop));
-            let (d, m) = k.owned_density(v, m);
-            dens[g].write(d);
-            n += bits(m).count_ones() as u64;
-            masks[g] = bits(may_show(f, d, m));
-        }
-        for g in 0..groups {
-            if masks[g] == 0 {
-                continue;
+    // SAFETY: the caller guarantees AVX2 and FMA and the kernel's and tables'
+    // conditions; `row` is loaded and stored in lanes below
+    // `c1 + 1 ≤ row.len()` (asserted), and `dens` read only for groups the
+    // first loop wrote.
+    unsafe {
+        assert!(x1 < row.len() || x0 > x1);
+        let (base, step) = (k.base, k.step);
+        let e = sp(k.exponent);
+        let mut n = 0u64;
+        let mut dens = [MaybeUninit::<__m256d>::uninit(); CHUNK / 4];
+        let mut masks = [0u8; CHUNK / 4];
+        let mut c0 = x0;
+        while c0 <= x1 {
+            let c1 = x1.min(c0 + CHUNK - 1);
+            let groups = (c1 + 1 - c0).div_ceil(4);
+            for g in 0..groups {
+                let i = c0 + 4 * g;
+                let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
+                let iv = iota(i);
+                let v = [
+                    _mm256_fmadd_pd(iv, sp(step.x), sp(base.x)),
+                    _mm256_fmadd_pd(iv, sp(step.y), sp(base.y)),
+                    _mm256_fmadd_pd(iv, sp(step.z), sp(base.z)),
+                ];
+                let t = load(lanes, row.as_ptr().add(i));
+                let m = cmp::<_CMP_GE_OQ>(expand(lanes), t, sp(k.stop));
+                let (d, m) = k.owned_density(v, m);
+                dens[g].write(d);
+                n += bits(m).count_ones() as u64;
+                masks[g] = bits(may_show(f, d, m));
             }
-            let m = expand(masks[g]);
-            // SAFETY: written in the first loop for every group.
-            let d = dens[g].assume_init();
-            let s = segment(f, d, m);
-            let alpha = channel(f, 3, s, d, m);
-            let opaque = cmp::<_CMP_GT_OQ>(m, alpha, sp(0.0));
-            if bits(opaque) != 0 {
-                // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
-                let tptr = row.as_mut_ptr().add(c0 + 4 * g);
-                let ob = bits(opaque);
-                let t = load(ob, tptr);
-                let upd = _mm256_mul_pd(t, transmit4(alpha, e));
-                store(ob, tptr, upd);
+            for g in 0..groups {
+                if masks[g] == 0 {
+                    continue;
+                }
+                let m = expand(masks[g]);
+                // SAFETY: written in the first loop for every group.
+                let d = dens[g].assume_init();
+                let s = segment(f, d, m);
+                let alpha = channel(f, 3, s, d, m);
+                let opaque = cmp::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+                if bits(opaque) != 0 {
+                    // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                    let tptr = row.as_mut_ptr().add(c0 + 4 * g);
+                    let ob = bits(opaque);
+                    let t = load(ob, tptr);
+                    let upd = _mm256_mul_pd(t, transmit4(alpha, e));
+                    store(ob, tptr, upd);
+                }
             }
+            c0 = c1 + 1;
         }
-        c0 = c1 + 1;
+        n
     }
-    n
 }
 
 /// Of the groups of four `g` and `g + 1` in the step `c0..=c1`, those
@@ -659,7 +889,8 @@ const G: usize = BLOCK_CHUNK / 4;
 /// evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `k.fits256()`.
+/// The CPU must have AVX2 and FMA, `k.fits256()`, `k` as [`LightKernel`]
+/// says, and `f` its classifier's `fine()` tables.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn light_block(
     k: &LightKernel<'_>,
@@ -670,81 +901,87 @@ pub(crate) unsafe fn light_block(
     z: usize,
     slices: &[LightSlice],
 ) -> u64 {
-    assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
-    assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
-    let (step, e) = (k.step, sp(k.exponent));
-    let bounds = span_bounds(slices);
-    let mut n = 0u64;
-    let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
-    let mut masks = [[0u8; MAX_BLOCK]; G];
-    let mut c0 = a;
-    while c0 <= z {
-        let c1 = z.min(c0 + BLOCK_CHUNK - 1);
-        let groups = (c1 + 1 - c0).div_ceil(4);
-        // Groups in pairs, for the eight-lane sampler.
-        for g in (0..groups).step_by(2) {
-            let mut live = [0u8; 2];
-            for (h, i, lanes) in pair_groups(c0, c1, g) {
-                masks[g + h] = [0; MAX_BLOCK];
-                // Texels stopped before the block; those stopped within it
-                // are left alone in the second stage.
-                let t = load(lanes, src.as_ptr().add(i));
-                live[h] = bits(cmp::<_CMP_GE_OQ>(expand(lanes), t, sp(k.stop)));
-            }
-            if live == [0, 0] {
-                continue;
-            }
-            let (ia, ib) = (c0 + 4 * g, c0 + 4 * g + 4);
-            let (iva, ivb) = (iota(ia), iota(ib));
-            let live = [expand(live[0]), expand(live[1])];
-            for (j, sl) in slices.iter().enumerate() {
-                let ma = _mm256_and_pd(live[0], span_mask(iva, bounds[j]));
-                let mb = _mm256_and_pd(live[1], span_mask(ivb, bounds[j]));
-                if bits(_mm256_or_pd(ma, mb)) == 0 {
+    // SAFETY: the caller guarantees AVX2 and FMA and the kernel's and tables'
+    // conditions; `src` and the rows of `outs` are loaded and stored in lanes
+    // below `c1 + 1 ≤ z + 1`, inside each (asserted), and `dens` read only
+    // where the first loop set a mask.
+    unsafe {
+        assert!(slices.len() <= MAX_BLOCK && outs.len() == slices.len());
+        assert!(z < src.len() && outs.iter().all(|o| o.len() == src.len()) || a > z);
+        let (step, e) = (k.step, sp(k.exponent));
+        let bounds = span_bounds(slices);
+        let mut n = 0u64;
+        let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
+        let mut masks = [[0u8; MAX_BLOCK]; G];
+        let mut c0 = a;
+        while c0 <= z {
+            let c1 = z.min(c0 + BLOCK_CHUNK - 1);
+            let groups = (c1 + 1 - c0).div_ceil(4);
+            // Groups in pairs, for the eight-lane sampler.
+            for g in (0..groups).step_by(2) {
+                let mut live = [0u8; 2];
+                for (h, i, lanes) in pair_groups(c0, c1, g) {
+                    masks[g + h] = [0; MAX_BLOCK];
+                    // Texels stopped before the block; those stopped within it
+                    // are left alone in the second stage.
+                    let t = load(lanes, src.as_ptr().add(i));
+                    live[h] = bits(cmp::<_CMP_GE_OQ>(expand(lanes), t, sp(k.stop)));
+                }
+                if live == [0, 0] {
                     continue;
                 }
-                let at = |iv: __m256d| {
-                    [
-                        _mm256_fmadd_pd(iv, sp(step.x), sp(sl.base.x)),
-                        _mm256_fmadd_pd(iv, sp(step.y), sp(sl.base.y)),
-                        _mm256_fmadd_pd(iv, sp(step.z), sp(sl.base.z)),
-                    ]
-                };
-                let r = k.owned_density_pair(at(iva), ma, at(ivb), mb);
-                for (h, (d, m)) in r.into_iter().enumerate() {
-                    if g + h < groups {
-                        n += bits(m).count_ones() as u64;
-                        dens[g + h][j].write(d);
-                        masks[g + h][j] = bits(may_show(f, d, m));
+                let (ia, ib) = (c0 + 4 * g, c0 + 4 * g + 4);
+                let (iva, ivb) = (iota(ia), iota(ib));
+                let live = [expand(live[0]), expand(live[1])];
+                for (j, sl) in slices.iter().enumerate() {
+                    let ma = _mm256_and_pd(live[0], span_mask(iva, bounds[j]));
+                    let mb = _mm256_and_pd(live[1], span_mask(ivb, bounds[j]));
+                    if bits(_mm256_or_pd(ma, mb)) == 0 {
+                        continue;
+                    }
+                    let at = |iv: __m256d| {
+                        [
+                            _mm256_fmadd_pd(iv, sp(step.x), sp(sl.base.x)),
+                            _mm256_fmadd_pd(iv, sp(step.y), sp(sl.base.y)),
+                            _mm256_fmadd_pd(iv, sp(step.z), sp(sl.base.z)),
+                        ]
+                    };
+                    let r = k.owned_density_pair(at(iva), ma, at(ivb), mb);
+                    for (h, (d, m)) in r.into_iter().enumerate() {
+                        if g + h < groups {
+                            n += bits(m).count_ones() as u64;
+                            dens[g + h][j].write(d);
+                            masks[g + h][j] = bits(may_show(f, d, m));
+                        }
                     }
                 }
             }
-        }
-        for g in 0..groups {
-            let i = c0 + 4 * g;
-            let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
-            let mut t = load(lanes, src.as_ptr().add(i));
-            for (j, out) in outs.iter_mut().enumerate() {
-                let m = masks[g][j];
-                if m != 0 {
-                    let m = cmp::<_CMP_GE_OQ>(expand(m), t, sp(k.stop));
-                    // SAFETY: written in the first loop wherever the mask is set.
-                    let d = dens[g][j].assume_init();
-                    let s = segment(f, d, m);
-                    let alpha = channel(f, 3, s, d, m);
-                    let opaque = cmp::<_CMP_GT_OQ>(m, alpha, sp(0.0));
-                    if bits(opaque) != 0 {
-                        // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
-                        let upd = _mm256_mul_pd(t, transmit4(alpha, e));
-                        t = _mm256_blendv_pd(t, upd, opaque);
+            for g in 0..groups {
+                let i = c0 + 4 * g;
+                let lanes = lanes_below::<4>(c1 + 1 - i) as u8;
+                let mut t = load(lanes, src.as_ptr().add(i));
+                for (j, out) in outs.iter_mut().enumerate() {
+                    let m = masks[g][j];
+                    if m != 0 {
+                        let m = cmp::<_CMP_GE_OQ>(expand(m), t, sp(k.stop));
+                        // SAFETY: written in the first loop wherever the mask is set.
+                        let d = dens[g][j].assume_init();
+                        let s = segment(f, d, m);
+                        let alpha = channel(f, 3, s, d, m);
+                        let opaque = cmp::<_CMP_GT_OQ>(m, alpha, sp(0.0));
+                        if bits(opaque) != 0 {
+                            // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ): T ← T·(1 − A)^e.
+                            let upd = _mm256_mul_pd(t, transmit4(alpha, e));
+                            t = _mm256_blendv_pd(t, upd, opaque);
+                        }
                     }
+                    store(lanes, out.as_mut_ptr().add(i), t);
                 }
-                store(lanes, out.as_mut_ptr().add(i), t);
             }
+            c0 = c1 + 1;
         }
-        c0 = c1 + 1;
+        n
     }
-    n
 }
 
 /// Draws slice planes into an eye-buffer row, four pixels a step, each
@@ -752,8 +989,9 @@ pub(crate) unsafe fn light_block(
 /// Returns the samples evaluated.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, `e.k.fits256()`, at most [`MAX_BLOCK`]
-/// slices, each light buffer `e.res²` texels.
+/// The CPU must have AVX2 and FMA, `e.k.fits256()`, `e.k` as [`LightKernel`]
+/// says, `f` its classifier's `fine()` tables, at most [`MAX_BLOCK`] slices,
+/// each light buffer `e.res²` texels.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn eye_block(
     e: &EyeRow<'_>,
@@ -761,199 +999,209 @@ pub(crate) unsafe fn eye_block(
     px: &mut Pixels<'_>,
     slices: &[BlockSlice<'_>],
 ) -> u64 {
-    let live = || slices.iter().filter(|s| s.x0 <= s.x1);
-    let (Some(x0), Some(x1)) = (live().map(|s| s.x0).min(), live().map(|s| s.x1).max()) else {
-        return 0;
-    };
-    assert!(px.fits(x0, x1) && slices.len() <= MAX_BLOCK);
-    assert!(slices.iter().all(|s| s.light.len() == e.res * e.res));
-    let k = &e.k;
-    let mut n = 0u64;
-    let r1 = e.res as f64 - 1.0;
-    let kk = e.res as f64 / (2.0 * e.half_width);
-    // As in the AVX-512 kernel: everything a row needs of the sample point
-    // p = eye + t·D, t = (c − eye·h)/(D·h), D = d0 + x·dx, is A + t·(B + x·C).
-    let (d0, dx) = (e.ray.d0, e.ray.dx);
-    let (h0, hx) = (d0.dot(e.h), dx.dot(e.h));
-    let v0 = e.eye * e.scale + e.offset;
-    let (vd0, vdx) = (d0 * e.scale, dx * e.scale);
-    let texel = |ax: tvr_scene::DVec3| {
-        (
-            (e.eye.dot(ax) + e.half_width) * kk - 0.5,
-            kk * d0.dot(ax),
-            kk * dx.dot(ax),
-        )
-    };
-    let (tx, ty) = (texel(e.e_x), texel(e.e_y));
-    // The light lookups by texel pairs, where a row holds two texels.
-    let pairs = e.res >= 2;
-    let bounds = span_bounds(slices);
-    let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
-    let mut ts = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
-    let mut masks = [[0u8; MAX_BLOCK]; G];
-    let mut c0 = x0;
-    while c0 <= x1 {
-        let c1 = x1.min(c0 + BLOCK_CHUNK - 1);
-        let groups = (c1 + 1 - c0).div_ceil(4);
-        // Densities (and ray parameters) of every pixel and slice first.
-        // Groups in pairs, for the eight-lane sampler.
-        for g in (0..groups).step_by(2) {
-            let mut live = [0u8; 2];
-            let mut inv_dh = [sp(0.0); 2];
-            let mut dv = [[sp(0.0); 3]; 2];
-            for (h, i, lanes) in pair_groups(c0, c1, g) {
-                masks[g + h] = [0; MAX_BLOCK];
-                let acc = load(lanes, px.alpha.as_ptr().add(i));
-                // Pixels done before the block; those done within it are
-                // stopped in the second stage.
-                live[h] = bits(cmp::<_CMP_LT_OQ>(expand(lanes), acc, sp(e.stop)));
-                let x = iota(i + e.ray.column);
-                inv_dh[h] = _mm256_div_pd(sp(1.0), _mm256_fmadd_pd(x, sp(hx), sp(h0)));
-                dv[h] = [
-                    _mm256_fmadd_pd(x, sp(vdx.x), sp(vd0.x)),
-                    _mm256_fmadd_pd(x, sp(vdx.y), sp(vd0.y)),
-                    _mm256_fmadd_pd(x, sp(vdx.z), sp(vd0.z)),
-                ];
-            }
-            if live == [0, 0] {
-                continue;
-            }
-            let live = [expand(live[0]), expand(live[1])];
-            let cols = [iota(c0 + 4 * g), iota(c0 + 4 * g + 4)];
-            for (j, sl) in slices.iter().enumerate() {
-                let mut m = [_mm256_setzero_pd(); 2];
-                let mut t = [sp(0.0); 2];
-                let mut v = [[sp(0.0); 3]; 2];
-                for h in 0..2 {
-                    // (Halves past the step have no live lanes, and zero
-                    // rays: t = 0, no lane.) No test of `t < ∞`: a ray
-                    // along the slices would put a coordinate at ±∞ or
-                    // NaN, which the ownership test rejects.
-                    let span = _mm256_and_pd(live[h], span_mask(cols[h], bounds[j]));
-                    t[h] = _mm256_mul_pd(sp(sl.plane), inv_dh[h]);
-                    m[h] = cmp::<_CMP_GT_OQ>(span, t[h], sp(0.0));
-                    v[h] = [
-                        _mm256_fmadd_pd(t[h], dv[h][0], sp(v0.x)),
-                        _mm256_fmadd_pd(t[h], dv[h][1], sp(v0.y)),
-                        _mm256_fmadd_pd(t[h], dv[h][2], sp(v0.z)),
+    // SAFETY: the caller guarantees AVX2 and FMA and the kernel's and tables'
+    // conditions; the planes are loaded and stored in lanes below
+    // `c1 + 1 ≤ x1 + 1` (`px.fits`, asserted), the light buffers (`e.res²`
+    // texels, asserted) read at texel indices clamped into them in every
+    // lane, NaN included, and `dens` and `ts` read only where the first loop
+    // set a mask.
+    unsafe {
+        let live = || slices.iter().filter(|s| s.x0 <= s.x1);
+        let (Some(x0), Some(x1)) = (live().map(|s| s.x0).min(), live().map(|s| s.x1).max()) else {
+            return 0;
+        };
+        assert!(px.fits(x0, x1) && slices.len() <= MAX_BLOCK);
+        assert!(slices.iter().all(|s| s.light.len() == e.res * e.res));
+        let k = &e.k;
+        let mut n = 0u64;
+        let r1 = e.res as f64 - 1.0;
+        let kk = e.res as f64 / (2.0 * e.half_width);
+        // As in the AVX-512 kernel: everything a row needs of the sample point
+        // p = eye + t·D, t = (c − eye·h)/(D·h), D = d0 + x·dx, is A + t·(B + x·C).
+        let (d0, dx) = (e.ray.d0, e.ray.dx);
+        let (h0, hx) = (d0.dot(e.h), dx.dot(e.h));
+        let v0 = e.eye * e.scale + e.offset;
+        let (vd0, vdx) = (d0 * e.scale, dx * e.scale);
+        let texel = |ax: tvr_scene::DVec3| {
+            (
+                (e.eye.dot(ax) + e.half_width) * kk - 0.5,
+                kk * d0.dot(ax),
+                kk * dx.dot(ax),
+            )
+        };
+        let (tx, ty) = (texel(e.e_x), texel(e.e_y));
+        // The light lookups by texel pairs, where a row holds two texels.
+        let pairs = e.res >= 2;
+        let bounds = span_bounds(slices);
+        let mut dens = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
+        let mut ts = [[MaybeUninit::<__m256d>::uninit(); MAX_BLOCK]; G];
+        let mut masks = [[0u8; MAX_BLOCK]; G];
+        let mut c0 = x0;
+        while c0 <= x1 {
+            let c1 = x1.min(c0 + BLOCK_CHUNK - 1);
+            let groups = (c1 + 1 - c0).div_ceil(4);
+            // Densities (and ray parameters) of every pixel and slice first.
+            // Groups in pairs, for the eight-lane sampler.
+            for g in (0..groups).step_by(2) {
+                let mut live = [0u8; 2];
+                let mut inv_dh = [sp(0.0); 2];
+                let mut dv = [[sp(0.0); 3]; 2];
+                for (h, i, lanes) in pair_groups(c0, c1, g) {
+                    masks[g + h] = [0; MAX_BLOCK];
+                    let acc = load(lanes, px.alpha.as_ptr().add(i));
+                    // Pixels done before the block; those done within it are
+                    // stopped in the second stage.
+                    live[h] = bits(cmp::<_CMP_LT_OQ>(expand(lanes), acc, sp(e.stop)));
+                    let x = iota(i + e.ray.column);
+                    inv_dh[h] = _mm256_div_pd(sp(1.0), _mm256_fmadd_pd(x, sp(hx), sp(h0)));
+                    dv[h] = [
+                        _mm256_fmadd_pd(x, sp(vdx.x), sp(vd0.x)),
+                        _mm256_fmadd_pd(x, sp(vdx.y), sp(vd0.y)),
+                        _mm256_fmadd_pd(x, sp(vdx.z), sp(vd0.z)),
                     ];
                 }
-                if bits(_mm256_or_pd(m[0], m[1])) == 0 {
+                if live == [0, 0] {
                     continue;
                 }
-                let r = k.owned_density_pair(v[0], m[0], v[1], m[1]);
-                for (h, (d, m)) in r.into_iter().enumerate() {
-                    if g + h < groups && bits(m) != 0 {
-                        n += bits(m).count_ones() as u64;
-                        dens[g + h][j].write(d);
-                        ts[g + h][j].write(t[h]);
-                        masks[g + h][j] = bits(may_show(f, d, m));
+                let live = [expand(live[0]), expand(live[1])];
+                let cols = [iota(c0 + 4 * g), iota(c0 + 4 * g + 4)];
+                for (j, sl) in slices.iter().enumerate() {
+                    let mut m = [_mm256_setzero_pd(); 2];
+                    let mut t = [sp(0.0); 2];
+                    let mut v = [[sp(0.0); 3]; 2];
+                    for h in 0..2 {
+                        // (Halves past the step have no live lanes, and zero
+                        // rays: t = 0, no lane.) No test of `t < ∞`: a ray
+                        // along the slices would put a coordinate at ±∞ or
+                        // NaN, which the ownership test rejects.
+                        let span = _mm256_and_pd(live[h], span_mask(cols[h], bounds[j]));
+                        t[h] = _mm256_mul_pd(sp(sl.plane), inv_dh[h]);
+                        m[h] = cmp::<_CMP_GT_OQ>(span, t[h], sp(0.0));
+                        v[h] = [
+                            _mm256_fmadd_pd(t[h], dv[h][0], sp(v0.x)),
+                            _mm256_fmadd_pd(t[h], dv[h][1], sp(v0.y)),
+                            _mm256_fmadd_pd(t[h], dv[h][2], sp(v0.z)),
+                        ];
+                    }
+                    if bits(_mm256_or_pd(m[0], m[1])) == 0 {
+                        continue;
+                    }
+                    let r = k.owned_density_pair(v[0], m[0], v[1], m[1]);
+                    for (h, (d, m)) in r.into_iter().enumerate() {
+                        if g + h < groups && bits(m) != 0 {
+                            n += bits(m).count_ones() as u64;
+                            dens[g + h][j].write(d);
+                            ts[g + h][j].write(t[h]);
+                            masks[g + h][j] = bits(may_show(f, d, m));
+                        }
                     }
                 }
             }
-        }
-        for g in 0..groups {
-            if masks[g].iter().all(|&m| m == 0) {
-                continue;
-            }
-            let at = c0 + 4 * g;
-            let lanes = lanes_below::<4>(c1 + 1 - at) as u8;
-            let x = iota(at + e.ray.column);
-            let exps = load(lanes, px.exps.as_ptr().add(at));
-            let planes = [
-                px.red.as_mut_ptr().add(at),
-                px.green.as_mut_ptr().add(at),
-                px.blue.as_mut_ptr().add(at),
-                px.alpha.as_mut_ptr().add(at),
-            ];
-            // The pixels' colour and alpha stay in registers over the slices.
-            let mut acc = planes.map(|p| load(lanes, p));
-            for (j, sl) in slices.iter().enumerate() {
-                let m = masks[g][j];
-                if m == 0 {
+            for g in 0..groups {
+                if masks[g].iter().all(|&m| m == 0) {
                     continue;
                 }
-                // Stopped by an earlier slice of the block?
-                let m = cmp::<_CMP_LT_OQ>(expand(m), acc[3], sp(e.stop));
-                // SAFETY: written in the first loop wherever the mask is set.
-                let d = dens[g][j].assume_init();
-                let s = segment(f, d, m);
-                let a = channel(f, 3, s, d, m);
-                let m = cmp::<_CMP_GT_OQ>(m, a, sp(0.0));
-                if bits(m) == 0 {
-                    continue;
-                }
-                // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-                let alpha = _mm256_sub_pd(sp(1.0), transmit4(a, exps));
-                // T_k by a bilinear lookup, indices clamped to [0, R − 1].
-                let t = ts[g][j].assume_init();
-                let coord = |(a, b, c): (f64, f64, f64)| {
-                    _mm256_fmadd_pd(t, _mm256_fmadd_pd(x, sp(c), sp(b)), sp(a))
-                };
-                let (s_, q) = (coord(tx), coord(ty));
-                let clamp = |x: __m256d, hi: f64| _mm256_max_pd(_mm256_min_pd(x, sp(hi)), sp(0.0));
-                let q0 = _mm256_floor_pd(q);
-                let fq = _mm256_sub_pd(q, q0);
-                // Rows j·R as integer-valued f64, exact (far below 2^53).
-                let row = |q: __m256d| _mm256_mul_pd(clamp(q, r1), sp(e.res as f64));
-                let (j0, j1) = (row(q0), row(_mm256_add_pd(q0, sp(1.0))));
-                let (la, lb) = if pairs {
-                    // Texel pairs (i, i + 1) with i in [0, R − 2], the
-                    // fraction clamped to [0, 1] to match: s < 0 reads
-                    // texel 0 and s ≥ R − 1 texel R − 1, as the clamped
-                    // indices do (up to rounding). Loads, not gathers.
-                    let i0 = clamp(_mm256_floor_pd(s_), r1 - 1.0);
-                    let fs = clamp(_mm256_sub_pd(s_, i0), 1.0);
-                    let at = |jj: __m256d| _mm256_cvttpd_epi32(_mm256_add_pd(i0, jj));
-                    let (t00, t10) = texel_pairs(sl.light, at(j0));
-                    let (t01, t11) = texel_pairs(sl.light, at(j1));
-                    (lerp(t00, t10, fs), lerp(t01, t11, fs))
-                } else {
-                    let s0 = _mm256_floor_pd(s_);
-                    let fs = _mm256_sub_pd(s_, s0);
-                    let (i0, i1) = (clamp(s0, r1), clamp(_mm256_add_pd(s0, sp(1.0)), r1));
-                    let tex = |ii: __m256d, jj: __m256d| {
-                        _mm256_mask_i32gather_pd::<8>(
-                            sp(0.0),
-                            sl.light.as_ptr(),
-                            _mm256_cvttpd_epi32(_mm256_add_pd(ii, jj)),
-                            m,
-                        )
+                let at = c0 + 4 * g;
+                let lanes = lanes_below::<4>(c1 + 1 - at) as u8;
+                let x = iota(at + e.ray.column);
+                let exps = load(lanes, px.exps.as_ptr().add(at));
+                let planes = [
+                    px.red.as_mut_ptr().add(at),
+                    px.green.as_mut_ptr().add(at),
+                    px.blue.as_mut_ptr().add(at),
+                    px.alpha.as_mut_ptr().add(at),
+                ];
+                // The pixels' colour and alpha stay in registers over the slices.
+                let mut acc = planes.map(|p| load(lanes, p));
+                for (j, sl) in slices.iter().enumerate() {
+                    let m = masks[g][j];
+                    if m == 0 {
+                        continue;
+                    }
+                    // Stopped by an earlier slice of the block?
+                    let m = cmp::<_CMP_LT_OQ>(expand(m), acc[3], sp(e.stop));
+                    // SAFETY: written in the first loop wherever the mask is set.
+                    let d = dens[g][j].assume_init();
+                    let s = segment(f, d, m);
+                    let a = channel(f, 3, s, d, m);
+                    let m = cmp::<_CMP_GT_OQ>(m, a, sp(0.0));
+                    if bits(m) == 0 {
+                        continue;
+                    }
+                    // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
+                    let alpha = _mm256_sub_pd(sp(1.0), transmit4(a, exps));
+                    // T_k by a bilinear lookup, indices clamped to [0, R − 1].
+                    let t = ts[g][j].assume_init();
+                    let coord = |(a, b, c): (f64, f64, f64)| {
+                        _mm256_fmadd_pd(t, _mm256_fmadd_pd(x, sp(c), sp(b)), sp(a))
                     };
-                    let (t00, t10, t01, t11) = (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
-                    (lerp(t00, t10, fs), lerp(t01, t11, fs))
-                };
-                let tk = lerp(la, lb, fq);
-                // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
-                let wgt = _mm256_mul_pd(alpha, _mm256_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
-                let tr = if e.front_to_back {
-                    _mm256_sub_pd(sp(1.0), acc[3])
-                } else {
-                    _mm256_sub_pd(sp(1.0), alpha)
-                };
-                for (c, dst) in acc.iter_mut().take(3).enumerate() {
-                    let src = _mm256_mul_pd(wgt, channel(f, c, s, d, m));
-                    let out = if e.front_to_back {
-                        _mm256_fmadd_pd(tr, src, *dst)
+                    let (s_, q) = (coord(tx), coord(ty));
+                    let clamp =
+                        |x: __m256d, hi: f64| _mm256_max_pd(_mm256_min_pd(x, sp(hi)), sp(0.0));
+                    let q0 = _mm256_floor_pd(q);
+                    let fq = _mm256_sub_pd(q, q0);
+                    // Rows j·R as integer-valued f64, exact (far below 2^53).
+                    let row = |q: __m256d| _mm256_mul_pd(clamp(q, r1), sp(e.res as f64));
+                    let (j0, j1) = (row(q0), row(_mm256_add_pd(q0, sp(1.0))));
+                    let (la, lb) = if pairs {
+                        // Texel pairs (i, i + 1) with i in [0, R − 2], the
+                        // fraction clamped to [0, 1] to match: s < 0 reads
+                        // texel 0 and s ≥ R − 1 texel R − 1, as the clamped
+                        // indices do (up to rounding). Loads, not gathers.
+                        let i0 = clamp(_mm256_floor_pd(s_), r1 - 1.0);
+                        let fs = clamp(_mm256_sub_pd(s_, i0), 1.0);
+                        let at = |jj: __m256d| _mm256_cvttpd_epi32(_mm256_add_pd(i0, jj));
+                        let (t00, t10) = texel_pairs(sl.light, at(j0));
+                        let (t01, t11) = texel_pairs(sl.light, at(j1));
+                        (lerp(t00, t10, fs), lerp(t01, t11, fs))
                     } else {
-                        _mm256_fmadd_pd(tr, *dst, src)
+                        let s0 = _mm256_floor_pd(s_);
+                        let fs = _mm256_sub_pd(s_, s0);
+                        let (i0, i1) = (clamp(s0, r1), clamp(_mm256_add_pd(s0, sp(1.0)), r1));
+                        let tex = |ii: __m256d, jj: __m256d| {
+                            _mm256_mask_i32gather_pd::<8>(
+                                sp(0.0),
+                                sl.light.as_ptr(),
+                                _mm256_cvttpd_epi32(_mm256_add_pd(ii, jj)),
+                                m,
+                            )
+                        };
+                        let (t00, t10, t01, t11) =
+                            (tex(i0, j0), tex(i1, j0), tex(i0, j1), tex(i1, j1));
+                        (lerp(t00, t10, fs), lerp(t01, t11, fs))
                     };
-                    *dst = _mm256_blendv_pd(*dst, out, m);
+                    let tk = lerp(la, lb, fq);
+                    // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
+                    let wgt = _mm256_mul_pd(alpha, _mm256_fmadd_pd(sp(e.kd), tk, sp(e.ka)));
+                    let tr = if e.front_to_back {
+                        _mm256_sub_pd(sp(1.0), acc[3])
+                    } else {
+                        _mm256_sub_pd(sp(1.0), alpha)
+                    };
+                    for (c, dst) in acc.iter_mut().take(3).enumerate() {
+                        let src = _mm256_mul_pd(wgt, channel(f, c, s, d, m));
+                        let out = if e.front_to_back {
+                            _mm256_fmadd_pd(tr, src, *dst)
+                        } else {
+                            _mm256_fmadd_pd(tr, *dst, src)
+                        };
+                        *dst = _mm256_blendv_pd(*dst, out, m);
+                    }
+                    let out = if e.front_to_back {
+                        _mm256_fmadd_pd(tr, alpha, acc[3])
+                    } else {
+                        _mm256_fmadd_pd(tr, acc[3], alpha)
+                    };
+                    acc[3] = _mm256_blendv_pd(acc[3], out, m);
                 }
-                let out = if e.front_to_back {
-                    _mm256_fmadd_pd(tr, alpha, acc[3])
-                } else {
-                    _mm256_fmadd_pd(tr, acc[3], alpha)
-                };
-                acc[3] = _mm256_blendv_pd(acc[3], out, m);
+                for (p, v) in planes.into_iter().zip(acc) {
+                    store(lanes, p, v);
+                }
             }
-            for (p, v) in planes.into_iter().zip(acc) {
-                store(lanes, p, v);
-            }
+            c0 = c1 + 1;
         }
-        c0 = c1 + 1;
+        n
     }
-    n
 }
 
 /// One row of the ceiling's samples (see `ceiling.rs`), eight at a time
@@ -962,7 +1210,8 @@ pub(crate) unsafe fn eye_block(
 /// out); returns their sum and how many it took.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `k.fits256()`.
+/// The CPU must have AVX2 and FMA, `k.fits256()`, and `k` as [`LightKernel`]
+/// says.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn sample_row(
     k: &LightKernel<'_>,
@@ -970,36 +1219,40 @@ pub(crate) unsafe fn sample_row(
     step: tvr_scene::DVec3,
     n: usize,
 ) -> (f64, usize) {
-    let m = n as f64;
-    let (lo, hi) = (sp(-0.5), sp(m - 0.5));
-    let all = expand(0xf);
-    let mut sum = sp(0.0);
-    let mut i = 0;
-    let at = |i: usize| {
-        let iv = iota(i);
-        let axis = |o: f64, d: f64| {
-            _mm256_min_pd(_mm256_max_pd(_mm256_fmadd_pd(iv, sp(d), sp(o)), lo), hi)
+    // SAFETY: the caller guarantees AVX2 and FMA and the kernel's conditions,
+    // which the samplers need; the store is into `out`, four lanes.
+    unsafe {
+        let m = n as f64;
+        let (lo, hi) = (sp(-0.5), sp(m - 0.5));
+        let all = expand(0xf);
+        let mut sum = sp(0.0);
+        let mut i = 0;
+        let at = |i: usize| {
+            let iv = iota(i);
+            let axis = |o: f64, d: f64| {
+                _mm256_min_pd(_mm256_max_pd(_mm256_fmadd_pd(iv, sp(d), sp(o)), lo), hi)
+            };
+            [
+                axis(first.x, step.x),
+                axis(first.y, step.y),
+                axis(first.z, step.z),
+            ]
         };
-        [
-            axis(first.x, step.x),
-            axis(first.y, step.y),
-            axis(first.z, step.z),
-        ]
-    };
-    // Eight at a time, as the block kernels take them.
-    while i + 7 < n {
-        let [(a, _), (b, _)] = k.owned_density_pair(at(i), all, at(i + 4), all);
-        sum = _mm256_add_pd(sum, _mm256_add_pd(a, b));
-        i += 8;
+        // Eight at a time, as the block kernels take them.
+        while i + 7 < n {
+            let [(a, _), (b, _)] = k.owned_density_pair(at(i), all, at(i + 4), all);
+            sum = _mm256_add_pd(sum, _mm256_add_pd(a, b));
+            i += 8;
+        }
+        if i + 3 < n {
+            let (d, _) = k.owned_density(at(i), all);
+            sum = _mm256_add_pd(sum, d);
+            i += 4;
+        }
+        let mut out = [0.0f64; 4];
+        _mm256_storeu_pd(out.as_mut_ptr(), sum);
+        (out.iter().sum(), i)
     }
-    if i + 3 < n {
-        let (d, _) = k.owned_density(at(i), all);
-        sum = _mm256_add_pd(sum, d);
-        i += 4;
-    }
-    let mut out = [0.0f64; 4];
-    _mm256_storeu_pd(out.as_mut_ptr(), sum);
-    (out.iter().sum(), i)
 }
 
 #[cfg(test)]
@@ -1010,39 +1263,56 @@ mod tests {
 
     /// R, G, B, A of four densities by the kernels' segment and channel
     /// lookups.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, and `f` must be tables of
+    /// `Classifier::fine`.
     #[target_feature(enable = "avx2,fma")]
     unsafe fn classify4(f: &Fine, d: [f64; 4]) -> [[f64; 4]; 4] {
-        let dv = _mm256_loadu_pd(d.as_ptr());
-        let m = expand(0xf);
-        let s = segment(f, dv, m);
-        std::array::from_fn(|c| {
-            let mut out = [0.0; 4];
-            _mm256_storeu_pd(out.as_mut_ptr(), channel(f, c, s, dv, m));
-            out
-        })
+        // SAFETY: the caller guarantees AVX2 and FMA and the tables; the
+        // loads and stores are of four-element arrays.
+        unsafe {
+            let dv = _mm256_loadu_pd(d.as_ptr());
+            let m = expand(0xf);
+            let s = segment(f, dv, m);
+            std::array::from_fn(|c| {
+                let mut out = [0.0; 4];
+                _mm256_storeu_pd(out.as_mut_ptr(), channel(f, c, s, dv, m));
+                out
+            })
+        }
     }
 
     /// Densities and lanes of [`LightKernel::owned_density_pair`] and of
     /// [`LightKernel::owned_density`] twice, at the same voxel indices.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `k.fits256()`, and `k` as
+    /// [`LightKernel`] says.
     #[target_feature(enable = "avx2,fma")]
     unsafe fn pair_and_two(
         k: &LightKernel<'_>,
         v: [[f64; 8]; 3],
         m: u8,
     ) -> ([[f64; 8]; 2], [[f64; 8]; 2]) {
-        let half = |h: usize| v.map(|a| _mm256_loadu_pd(a.as_ptr().add(4 * h)));
-        let (va, vb, ma, mb) = (half(0), half(1), expand(m & 0xf), expand(m >> 4));
-        let pair = k.owned_density_pair(va, ma, vb, mb);
-        let two = [k.owned_density(va, ma), k.owned_density(vb, mb)];
-        let out = |r: [(__m256d, __m256d); 2]| {
-            let (mut d, mut l) = ([0.0; 8], [0.0; 8]);
-            for (h, (dh, lh)) in r.into_iter().enumerate() {
-                _mm256_storeu_pd(d.as_mut_ptr().add(4 * h), _mm256_and_pd(dh, lh));
-                _mm256_storeu_pd(l.as_mut_ptr().add(4 * h), _mm256_and_pd(lh, sp(1.0)));
-            }
-            [d, l]
-        };
-        (out(pair), out(two))
+        // SAFETY: the caller guarantees AVX2 and FMA and the kernel's
+        // conditions; the loads and stores take four-lane halves of
+        // eight-element arrays.
+        unsafe {
+            let half = |h: usize| v.map(|a| _mm256_loadu_pd(a.as_ptr().add(4 * h)));
+            let (va, vb, ma, mb) = (half(0), half(1), expand(m & 0xf), expand(m >> 4));
+            let pair = k.owned_density_pair(va, ma, vb, mb);
+            let two = [k.owned_density(va, ma), k.owned_density(vb, mb)];
+            let out = |r: [(__m256d, __m256d); 2]| {
+                let (mut d, mut l) = ([0.0; 8], [0.0; 8]);
+                for (h, (dh, lh)) in r.into_iter().enumerate() {
+                    _mm256_storeu_pd(d.as_mut_ptr().add(4 * h), _mm256_and_pd(dh, lh));
+                    _mm256_storeu_pd(l.as_mut_ptr().add(4 * h), _mm256_and_pd(lh, sp(1.0)));
+                }
+                [d, l]
+            };
+            (out(pair), out(two))
+        }
     }
 
     /// The kernels' ownership test (one compare against `owned_below` per
