@@ -406,6 +406,10 @@ impl<'a> Ctx<'a> {
         self.light_row_body(row, x0, x1, base, step_i, exponent)
     }
 
+    /// `Self::light_row_body` compiled for AVX2 and FMA.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn light_row_avx2(
@@ -518,14 +522,17 @@ impl<'a> Ctx<'a> {
                 };
             }
             let slices = &slices[..list.len()];
-            // SAFETY: the CPU has the kernel's instructions (`level` says
-            // so), the indices fit and the block is no longer than the
-            // kernels take (both checked here).
             match self.level {
                 Simd::Avx512 if e.k.fits512() => {
+                    // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
+                    // the indices fit and the block is no longer than the
+                    // kernels take (both checked here).
                     return unsafe { crate::simd512::eye_block(&e, &t.fine, px, slices) };
                 }
                 Simd::Avx2 if e.k.fits256() => {
+                    // SAFETY: the CPU has AVX2 and FMA (`level` says so), the
+                    // indices fit and the block is no longer than the kernels
+                    // take (both checked here).
                     return unsafe { crate::simd256::eye_block(&e, &t.fine, px, slices) };
                 }
                 _ => {}
@@ -538,6 +545,10 @@ impl<'a> Ctx<'a> {
             .sum()
     }
 
+    /// `Self::eye_row_body` compiled for AVX2 and FMA.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
@@ -996,17 +1007,17 @@ impl<'a> Ctx<'a> {
                 let Some((a, z)) = cover else {
                     return 0;
                 };
-                // SAFETY: each task holds rows of its own, and every output
-                // buffer has `r` rows of `r` texels.
                 let mut out_rows: [&mut [f64]; MAX_BLOCK] = Default::default();
                 for (o, &p) in out_rows.iter_mut().zip(&ptrs.0) {
+                    // SAFETY: each task holds rows of its own, and every
+                    // output buffer has `r` rows of `r` texels.
                     *o = unsafe { std::slice::from_raw_parts_mut(p.add(j * r), r) };
                 }
+                let (src_row, outs) = (&src.t[j * r..(j + 1) * r], &mut out_rows[..geos.len()]);
+                let list = &list[..geos.len()];
                 // SAFETY: the CPU has AVX-512 F and VL, or AVX2 and FMA,
                 // as `level` says, the indices fit (`light_blocks`), and
                 // the block is no longer than the kernels take.
-                let (src_row, outs) = (&src.t[j * r..(j + 1) * r], &mut out_rows[..geos.len()]);
-                let list = &list[..geos.len()];
                 unsafe {
                     if self.level == Simd::Avx512 {
                         crate::simd512::light_block(&kernel, &t.fine, src_row, outs, a, z, list)
@@ -1500,6 +1511,9 @@ fn eye_exponents(plan: &Plan, r: &RayRow, out: &mut [f64]) {
 /// pixels wide: the same operations in the same order (no contraction into
 /// fused multiply-adds), so the same values, at a quarter of a frame's
 /// 2–3.5 ms of set-up it took pixel by pixel.
+///
+/// # Safety
+/// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn eye_exponents_avx2(plan: &Plan, r: &RayRow, out: &mut [f64]) {
