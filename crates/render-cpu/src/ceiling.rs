@@ -160,6 +160,10 @@ fn row_sampler<'a>(field: &'a Field<'a>, n: usize) -> RowSampler<'a> {
     Box::new(move |first, step| row_body(field, first, step, n))
 }
 
+/// [`row_body`] compiled for AVX2 and FMA.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn row_avx2(field: &Field<'_>, first: DVec3, step: DVec3, n: usize) -> (f64, usize) {

@@ -152,6 +152,10 @@ fn blur_row(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ext: &m
     blur_row_body(src, patch, out, w, ext)
 }
 
+/// [`blur_row_body`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn blur_row_avx2(
@@ -201,6 +205,10 @@ fn blur_columns(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f6
     blur_columns_body(tmp, stride, j0, band, w)
 }
 
+/// [`blur_columns_body`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn blur_columns_avx2(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
