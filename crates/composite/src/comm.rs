@@ -139,5 +139,7 @@ pub fn to_bytes<T: bytemuck::Pod>(v: &[T]) -> &[u8] {
 /// bytes carry no alignment). `None` if the length is not a whole number
 /// of them.
 pub fn from_bytes<T: bytemuck::Pod>(b: &[u8]) -> Option<Vec<T>> {
-    (b.len() % std::mem::size_of::<T>() == 0).then(|| bytemuck::pod_collect_to_vec(b))
+    b.len()
+        .is_multiple_of(std::mem::size_of::<T>())
+        .then(|| bytemuck::pod_collect_to_vec(b))
 }

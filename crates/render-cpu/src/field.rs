@@ -79,10 +79,11 @@ impl<'a> Field<'a> {
         let mut f = [0f64; 3];
         for a in 0..3 {
             // floor(x) for x ≥ −1: truncation after a shift by one. Clamp
-            // first so the conversion is a plain one (x is finite: owned
-            // samples lie within [−½, n − ½]).
-            let shifted = (x[a] + 1.0).clamp(0.0, self.global[a] as f64);
-            // SAFETY: `shifted` is finite and within [0, n], so it fits.
+            // first so the conversion is a plain one; `max`/`min` (not
+            // `clamp`) also turn a NaN into 0, so no input can reach the
+            // conversion out of range.
+            let shifted = (x[a] + 1.0).max(0.0).min(self.global[a] as f64);
+            // SAFETY: `shifted` is within [0, n] (never NaN), so it fits.
             let fl = unsafe { shifted.to_int_unchecked::<i64>() } - 1;
             f[a] = x[a] - fl as f64;
             let last = self.global[a] as i64 - 1;

@@ -1192,6 +1192,9 @@ pub(crate) struct RayRow {
 
 /// Pass 2: the region rendered with `light` as its initial light buffer,
 /// into a framelet over the screen rectangle the region covers.
+///
+/// # Panics
+/// When `light` is not `R × R` texels at the plan's light resolution `R`.
 pub fn render_pass(
     plan: &Plan,
     field: Field<'_>,
@@ -1201,6 +1204,14 @@ pub fn render_pass(
     light: LightBuffer,
     opts: Options,
 ) -> (Framelet, PassStats) {
+    // The kernels read the light buffer unchecked at the plan's resolution.
+    assert!(
+        light.res == plan.light.res && light.t.len() == light.res * light.res,
+        "render_pass: a light buffer of {} texels at resolution {} for a plan's {}",
+        light.t.len(),
+        light.res,
+        plan.light.res
+    );
     let (framelet, stats, _) =
         on_worker(|| render_pass_on_worker(plan, field, tf, region, shading, light, opts));
     (framelet, stats)

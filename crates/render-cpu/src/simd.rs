@@ -197,20 +197,22 @@ impl LightKernel<'_> {
     /// (0 at or below the first point).
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA, `self` must be as [`LightKernel`]
-    /// says, and every lane of `d` finite and at least 0, or NaN (as
-    /// `density4` gives them).
+    /// The CPU must have AVX2 and FMA and `self` must be as [`LightKernel`]
+    /// says.
     #[inline(always)]
     unsafe fn segment4(&self, d: __m256d) -> (__m128i, __m256d) {
-        // SAFETY: the caller guarantees AVX2 and FMA and lanes `d ≥ 0` or
-        // NaN, so `bin` is in `0..=lut`, an index of `start`; `j` only steps
+        // SAFETY: the caller guarantees AVX2 and FMA; `bin` is clamped to
+        // `0..=lut`, an index of `start`; `j` only steps
         // past starts at or below `d`, never past the final `+∞` of `xs`, so
         // `j` and `j + 1` stay in `xs`.
         unsafe {
             let lut = (self.start.len() - 1) as f64;
-            let bin = _mm256_cvttpd_epi32(_mm256_min_pd(
-                _mm256_mul_pd(d, splat(lut + 1.0)),
-                splat(lut),
+            // Clamped to [0, lut] both ways: a NaN lane gives `lut` (minpd
+            // returns its second operand), a negative one 0, so the gather
+            // stays in `start` even for densities below 0.
+            let bin = _mm256_cvttpd_epi32(_mm256_max_pd(
+                _mm256_min_pd(_mm256_mul_pd(d, splat(lut + 1.0)), splat(lut)),
+                _mm256_setzero_pd(),
             ));
             let mut j = _mm_i32gather_epi32::<4>(self.start.as_ptr(), bin);
             for _ in 0..self.xs.len() {

@@ -766,3 +766,44 @@ fn simd_eye_pass_equals_the_scalar_one() {
         }
     }
 }
+
+/// The public passes are safe functions, so densities outside `[0, 1]` (a
+/// caller's own `Densities`; `tvr` always normalises) must not send the
+/// vector kernels' table lookups out of bounds: they give the reference's
+/// picture, which evaluates the curves clamped to their end points.
+#[test]
+fn densities_outside_0_1_give_the_reference_picture() {
+    let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+    let dims = [14, 11, 9];
+    let n = dims[0] * dims[1] * dims[2];
+    let vol = Densities {
+        dims,
+        data: (0..n).map(|_| rng.range(-0.75, 1.75) as f32).collect(),
+    };
+    assert!(vol.data.iter().any(|&d| d < -0.5) && vol.data.iter().any(|&d| d > 1.5));
+    let tf = TransferFunction {
+        curves: [
+            random_curve(&mut rng, 1.0),
+            random_curve(&mut rng, 1.0),
+            random_curve(&mut rng, 1.0),
+            Curve::new(vec![(0.1, 0.4), (0.6, 0.05), (0.9, 0.3)]).unwrap(),
+        ],
+    };
+    let camera = Camera {
+        azimuth: 25.0,
+        elevation: 30.0,
+        width: 24,
+        height: 20,
+        ..Default::default()
+    };
+    let light = Light::default();
+    let plan = Plan::new(&camera, light.world_dir(&camera), [1.0; 3], dims, 30, 24);
+    let shading = Shading::from(&light);
+    let want = reference::render(&plan, &vol, &tf, shading);
+    assert!(want.iter().any(|w| w[3] > 0.1), "a vacuous comparison");
+    for opts in [Options::EXACT, Options::default()] {
+        let got = render_with(&plan, &vol, &tf, shading, opts);
+        let max = max_diff(&got, want.iter().copied());
+        assert!(max <= 1e-4, "{opts:?}: max abs difference {max:e}");
+    }
+}

@@ -33,8 +33,8 @@ enum ToFollowers {
         width: usize,
         /// Image height.
         height: usize,
-        /// Camera, light and settings.
-        view: View,
+        /// Camera, light and settings (boxed: a stop is a few bytes).
+        view: Box<View>,
         /// The four curves.
         curves: CurvesJson,
     },
@@ -180,7 +180,7 @@ fn encode(r: &Request) -> Vec<u8> {
     encode_message(&ToFollowers::Frame {
         width: r.width,
         height: r.height,
-        view: r.view.clone(),
+        view: Box::new(r.view.clone()),
         curves: curves_json(&r.curves),
     })
 }
@@ -197,7 +197,7 @@ fn decode(m: &[u8]) -> Option<Settings> {
         } => Some(Settings {
             width,
             height,
-            view,
+            view: *view,
             curves: curves_from_json(&curves).ok()?,
         }),
         ToFollowers::Stop => None,

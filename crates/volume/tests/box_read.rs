@@ -603,11 +603,11 @@ fn a_corrupt_vti_block_inside_the_box_is_an_error() {
 #[track_caller]
 fn check_memory(p: &Path, lo: [usize; 3], hi: [usize; 3], slack: usize) {
     let rel = p.display();
-    let h = read_header(&p).unwrap();
+    let h = read_header(p).unwrap();
     let size = h.voxel_type.size();
     let full = h.dims.iter().product::<usize>() * size;
     let boxed = (0..3).map(|a| hi[a] - lo[a]).product::<usize>() * size;
-    let (sub, peak) = peak_of(|| read_volume_box(&p, lo, hi, &no_progress()).unwrap());
+    let (sub, peak) = peak_of(|| read_volume_box(p, lo, hi, &no_progress()).unwrap());
     assert_eq!(sub.volume.samples.len() * size, boxed);
     eprintln!(
         "{rel}: box {boxed} bytes of {full}; peak {peak} bytes ({:.2} of the box)",
