@@ -39,14 +39,19 @@ impl CpuRenderer {
             .prepared
             .as_ref()
             .expect("CpuRenderer::prepare runs before any pass");
-        Field {
-            data: &held.densities.data,
-            dims: held.densities.dims,
-            origin: held.origin,
-            global: held.global,
-            minmax: Some(minmax),
-            bricks: Some(bricks),
-        }
+        bare_field(held).with_minmax(minmax).with_bricks(bricks)
+    }
+}
+
+/// The field of `held` alone, before anything is derived from it.
+fn bare_field(held: &Held) -> Field<'_> {
+    Field {
+        data: &held.densities.data,
+        dims: held.densities.dims,
+        origin: held.origin,
+        global: held.global,
+        minmax: None,
+        bricks: None,
     }
 }
 
@@ -62,14 +67,7 @@ impl RegionRenderer for CpuRenderer {
     }
 
     fn prepare(&mut self, held: &Held) -> Result<()> {
-        let field = Field {
-            data: &held.densities.data,
-            dims: held.densities.dims,
-            origin: held.origin,
-            global: held.global,
-            minmax: None,
-            bricks: None,
-        };
+        let field = bare_field(held);
         let minmax = MinMax::new(&field);
         // Integer data normalised over an integer range get u16 bricks
         // (`Bricks::new` checks that every density is a multiple of 1/width).
