@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Browser tests of the viewer: builds `tvr`, starts a real `tvr serve` on a
 # copy of the seed's nucleon from TVR_DATA, or without it on the carried
-# fuel in the nucleon's scene files (a copy, so P can write its curve
-# files), runs the Playwright tests in headless Chromium, keeps screenshots in
+# quarter head in the nucleon's scene files (a copy, so P can write its
+# curve files), runs the Playwright tests in headless Chromium, keeps screenshots in
 # tests-web/out/<pass>/screenshots/, stops the server and ends with
 # `N passed, N failed` (non-zero exit on any failure). Two passes: one
 # process, then (where mpirun exists; TVR_WEB_MPI=0 skips it) two ranks
@@ -33,14 +33,16 @@ if [ ! -d "$HERE/node_modules/playwright-core" ]; then
   command -v npm >/dev/null 2>&1 || fail "npm is missing (apt-get install nodejs npm)"
   (cd "$HERE" && npm ci --no-audit --no-fund --loglevel=error) >&2 || fail "npm ci failed"
 fi
-# Without the data folder, the same scene files over the fuel the
-# repository carries (data/fuel): the seed nucleon's config and curves, its
-# volume line naming fuel.nii.gz. Under CI=true the nucleon must be there.
+# Without the data folder, the same scene files over the quarter CT head
+# the repository carries (data/headsq_quarter): the seed nucleon's config
+# and curves, its volume line naming the head. (The carried fuel is mostly
+# empty under the nucleon's curves: the picture hardly changes with the
+# camera.) Under CI=true the nucleon must be there.
 SCENE=nucleon
 if [ ! -f "$NUCLEON/nucleon.cfg" ]; then
   [ "${CI:-}" = true ] && fail "no $NUCLEON/nucleon.cfg (TVR_DATA); under CI=true the data sets must be there"
-  SCENE=fuel
-  echo "tests-web: no $NUCLEON/nucleon.cfg (TVR_DATA): the viewer is tested on the carried fuel in the nucleon's scene files" >&2
+  SCENE=headsq_quarter
+  echo "tests-web: no $NUCLEON/nucleon.cfg (TVR_DATA): the viewer is tested on the carried quarter head in the nucleon's scene files" >&2
 fi
 # copy_scene DIR: the scene served, in a folder of its own (P writes curves).
 copy_scene() {
@@ -48,8 +50,8 @@ copy_scene() {
     cp "$NUCLEON"/* "$1"/ && chmod -R u+w "$1"
     return
   fi
-  cp "$ROOT/data/fuel/fuel.nii.gz" "$1"/ || return 1
-  printf 'fuel.nii.gz\nNucleonRed.curve\nNucleonGreen.curve\nNucleonBlue.curve\nNucleonAlpha.curve\n128\n256\nnot flipped\nobjdiv\n' >"$1/nucleon.cfg"
+  cp "$ROOT"/data/headsq_quarter/headsq_quarter* "$1"/ || return 1
+  printf 'headsq_quarter.nhdr\nNucleonRed.curve\nNucleonGreen.curve\nNucleonBlue.curve\nNucleonAlpha.curve\n128\n256\nnot flipped\nobjdiv\n' >"$1/nucleon.cfg"
   local c='# %s transfer curve: one control point "density value" per line\n'
   printf "$c"'0.0000 0.3000\n1.0000 1.0000\n' Red >"$1/NucleonRed.curve"
   printf "$c"'0.0000 0.6000\n1.0000 0.7000\n' Green >"$1/NucleonGreen.curve"
