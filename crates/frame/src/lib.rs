@@ -13,6 +13,7 @@ mod agree;
 mod bricks;
 mod layout;
 mod renderer;
+pub mod screen;
 mod share;
 mod three_pass;
 

@@ -33,9 +33,7 @@ pub use ceiling::trilinear_rate;
 pub use classify::Classifier;
 pub use field::{Bricks, Field, MinMax, Voxels, APRON, BRICK};
 pub use light::{scatter_sigma, LightBuffer};
-pub use passes::{
-    light_pass, render_pass, screen_rect, Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON,
-};
+pub use passes::{light_pass, render_pass, Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON};
 pub use renderer::CpuRenderer;
 pub use tvr_frame::{Region, Shading};
 
