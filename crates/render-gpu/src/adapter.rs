@@ -1,0 +1,126 @@
+//! Finding and opening an adapter: hardware first, software (lavapipe,
+//! llvmpipe, WARP) only when the user asked for the GPU backend by name.
+
+use crate::GpuRenderer;
+use tvr_error::{FileError, Result};
+
+/// Which adapters [`open`] may take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Want {
+    /// Only a hardware adapter (discrete, integrated or virtual GPU): what
+    /// `--backend auto` tries before falling back to the CPU.
+    Hardware,
+    /// Any adapter, hardware preferred: `--backend gpu`.
+    Any,
+}
+
+/// What the user and `tvr bench` see of an adapter.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AdapterSummary {
+    /// The adapter's name (`NVIDIA H100`, `llvmpipe (LLVM 15.0.6, 256 bits)`).
+    pub name: String,
+    /// Driver and its version.
+    pub driver: String,
+    /// `discrete`, `integrated`, `virtual`, `cpu` or `other`.
+    pub device_type: String,
+}
+
+impl AdapterSummary {
+    fn of(info: &wgpu::AdapterInfo) -> AdapterSummary {
+        let device_type = match info.device_type {
+            wgpu::DeviceType::DiscreteGpu => "discrete",
+            wgpu::DeviceType::IntegratedGpu => "integrated",
+            wgpu::DeviceType::VirtualGpu => "virtual",
+            wgpu::DeviceType::Cpu => "cpu",
+            wgpu::DeviceType::Other => "other",
+        };
+        let driver = match (info.driver.is_empty(), info.driver_info.is_empty()) {
+            (false, false) => format!("{} {}", info.driver, info.driver_info),
+            (false, true) => info.driver.clone(),
+            _ => info.driver_info.clone(),
+        };
+        AdapterSummary {
+            name: info.name.clone(),
+            driver,
+            device_type: device_type.to_string(),
+        }
+    }
+
+    /// Whether this is a real GPU rather than a software rasteriser.
+    pub fn is_hardware(&self) -> bool {
+        matches!(
+            self.device_type.as_str(),
+            "discrete" | "integrated" | "virtual"
+        )
+    }
+}
+
+fn instance() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = wgpu::Backends::VULKAN;
+    wgpu::Instance::new(desc)
+}
+
+/// Every Vulkan adapter of this machine, in the driver's order.
+pub fn adapters() -> Vec<(wgpu::Adapter, AdapterSummary)> {
+    pollster::block_on(instance().enumerate_adapters(wgpu::Backends::VULKAN))
+        .into_iter()
+        .map(|a| {
+            let s = AdapterSummary::of(&a.get_info());
+            (a, s)
+        })
+        .collect()
+}
+
+/// Opens the renderer on adapter `index` of [`adapters`] (which `want`
+/// must allow), or on the first hardware adapter, or, with
+/// [`Want::Any`], on the first adapter of any kind. The error names what
+/// was found and the way out (`--backend cpu`).
+pub fn open(want: Want, index: Option<usize>) -> Result<GpuRenderer> {
+    let all = adapters();
+    let listing = || {
+        if all.is_empty() {
+            "no Vulkan adapter was found (is a Vulkan driver installed? Debian: mesa-vulkan-drivers libvulkan1)".to_string()
+        } else {
+            let names: Vec<String> = all
+                .iter()
+                .enumerate()
+                .map(|(i, (_, s))| format!("{i}: {} ({})", s.name, s.device_type))
+                .collect();
+            format!("the adapters are {}", names.join(", "))
+        }
+    };
+    let allowed = |s: &AdapterSummary| want == Want::Any || s.is_hardware();
+    let pick = match index {
+        Some(i) => match all.get(i) {
+            Some((_, s)) if allowed(s) => i,
+            Some((_, s)) => {
+                return Err(FileError::usage(format!(
+                    "--gpu {i}: {} is a software adapter, used only with --backend gpu",
+                    s.name
+                )))
+            }
+            None => {
+                return Err(FileError::usage(format!(
+                    "--gpu {i}: there is no adapter {i}; {}",
+                    listing()
+                )))
+            }
+        },
+        None => match all
+            .iter()
+            .position(|(_, s)| s.is_hardware())
+            .or_else(|| (want == Want::Any && !all.is_empty()).then_some(0))
+        {
+            Some(i) => i,
+            None => {
+                return Err(FileError::usage(format!(
+                    "no GPU to render on: {}; use --backend cpu",
+                    listing()
+                )))
+            }
+        },
+    };
+    let (adapter, summary) = all.into_iter().nth(pick).expect("picked from the list");
+    GpuRenderer::on(adapter, summary)
+}

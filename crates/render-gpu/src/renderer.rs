@@ -1,0 +1,555 @@
+//! [`GpuRenderer`]: the region's densities in a 3D texture, and the two
+//! passes as one command buffer of per-slice dispatches of
+//! `slicing.wgsl`.
+
+use crate::AdapterSummary;
+use bytemuck::{Pod, Zeroable};
+use tvr_composite::{Framelet, Rgba};
+use tvr_error::{FileError, Result};
+use tvr_frame::screen::screen_rect;
+use tvr_frame::{Held, Job, PassStats, RegionRenderer};
+
+/// How the densities are stored on the GPU. The shader interpolates from
+/// eight loads in f32, so every format is exact for the densities it holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VolumeFormat {
+    /// `R32Float`: any densities.
+    R32Float,
+}
+
+/// The per-frame constants of `slicing.wgsl`'s `Frame` (same layout).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct FrameUniform {
+    eye: [f32; 4],
+    f: [f32; 4],
+    r: [f32; 4],
+    u: [f32; 4],
+    ray_ab: [f32; 4],
+    h: [f32; 4],
+    l: [f32; 4],
+    e_x: [f32; 4],
+    e_y: [f32; 4],
+    scale: [f32; 4],
+    offset: [f32; 4],
+    vlo: [f32; 4],
+    vhi: [f32; 4],
+    closed: [u32; 4],
+    global: [i32; 4],
+    origin: [i32; 4],
+    rect: [u32; 4],
+    shade: [f32; 4],
+    misc: [f32; 4],
+    curve_start: [u32; 4],
+    curve_count: [u32; 4],
+}
+
+/// `slicing.wgsl`'s `Slice`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct SliceUniform {
+    c_eye: f32,
+    c: f32,
+    k: u32,
+    pad: u32,
+}
+
+/// The region's densities as the shaders read them.
+#[derive(Debug)]
+struct Volume {
+    view: wgpu::TextureView,
+    dims: [usize; 3],
+}
+
+/// The GPU half-angle renderer of one region.
+#[derive(Debug)]
+pub struct GpuRenderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    summary: AdapterSummary,
+    /// The largest 3D texture side the adapter takes (lowered by tests).
+    max_3d: u32,
+    layout0: wgpu::BindGroupLayout,
+    layout1: wgpu::BindGroupLayout,
+    eye: wgpu::ComputePipeline,
+    light: wgpu::ComputePipeline,
+    blur_x: wgpu::ComputePipeline,
+    blur_y: wgpu::ComputePipeline,
+    /// Bytes between two slices' uniforms (the adapter's offset alignment).
+    slice_stride: u64,
+    volume: Option<Volume>,
+}
+
+fn storage(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: b.as_entire_binding(),
+    }
+}
+
+fn v4(v: tvr_scene::DVec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+impl GpuRenderer {
+    /// The renderer on `adapter`: a device with the adapter's own limits
+    /// and the passes' pipelines.
+    pub(crate) fn on(adapter: wgpu::Adapter, summary: AdapterSummary) -> Result<GpuRenderer> {
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("tvr"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| FileError::usage(format!("{}: could not open the GPU: {e}", summary.name)))?;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("slicing.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("slicing.wgsl").into()),
+        });
+        let layout0 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("frame"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D3,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                storage(2, true),
+                storage(3, false),
+                storage(4, false),
+                storage(5, false),
+                storage(6, false),
+                storage(7, true),
+            ],
+        });
+        let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("slice"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(
+                        std::mem::size_of::<SliceUniform>() as u64
+                    ),
+                },
+                count: None,
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("slicing"),
+            bind_group_layouts: &[Some(&layout0), Some(&layout1)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        Ok(GpuRenderer {
+            eye: pipeline("eye_slice"),
+            light: pipeline("light_slice"),
+            blur_x: pipeline("blur_x"),
+            blur_y: pipeline("blur_y"),
+            slice_stride: u64::from(limits.min_uniform_buffer_offset_alignment).max(16),
+            max_3d: limits.max_texture_dimension_3d,
+            device,
+            queue,
+            summary,
+            layout0,
+            layout1,
+            volume: None,
+        })
+    }
+
+    /// The adapter this renderer runs on.
+    pub fn adapter(&self) -> &AdapterSummary {
+        &self.summary
+    }
+
+    /// The format the densities are stored in.
+    pub fn volume_format(&self) -> VolumeFormat {
+        VolumeFormat::R32Float
+    }
+
+    /// Lowers the largest 3D texture side this renderer takes, so a test
+    /// can show the too-big error without allocating gigabytes.
+    pub fn limit_texture_3d(&mut self, side: u32) {
+        self.max_3d = self.max_3d.min(side);
+    }
+
+    fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size.max(16),
+            usage,
+            mapped_at_creation: false,
+        })
+    }
+
+    fn init(&self, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        let b = self.buffer(
+            label,
+            bytes.len() as u64,
+            usage | wgpu::BufferUsages::COPY_DST,
+        );
+        self.queue.write_buffer(&b, 0, bytes);
+        b
+    }
+
+    /// Reads `len` bytes of `buf` (a MAP_READ buffer) back.
+    fn read(&self, buf: &wgpu::Buffer, len: u64) -> Vec<u8> {
+        if len == 0 {
+            return Vec::new();
+        }
+        let slice = buf.slice(0..len);
+        slice.map_async(wgpu::MapMode::Read, |r| {
+            r.expect("a GPU read-back buffer maps");
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .expect("the GPU finishes the frame");
+        let bytes = slice
+            .get_mapped_range()
+            .expect("the mapped range is readable")
+            .to_vec();
+        buf.unmap();
+        bytes
+    }
+
+    /// Runs the passes of `job` over its slices: with `eye`, pass 2 from
+    /// the light buffer `initial` (framelet pixels and the samples); else
+    /// pass 1 from full light (the final light buffer and the samples).
+    fn run(&self, job: &Job<'_>, initial: &[f32], eye: bool) -> (Framelet, Vec<f32>, u64) {
+        let plan = job.plan;
+        let res = plan.light.res;
+        let slices = job.region.slice_range(plan.slices);
+        let rect = if eye {
+            screen_rect(plan, &job.region)
+        } else {
+            tvr_composite::Rect {
+                x: 0,
+                y: 0,
+                w: 0,
+                h: 0,
+            }
+        };
+        let empty = Framelet {
+            rect,
+            pixels: Vec::new(),
+        };
+        if slices.is_empty() || (eye && rect.w * rect.h == 0) {
+            return (empty, initial.to_vec(), 0);
+        }
+        let volume = self
+            .volume
+            .as_ref()
+            .expect("GpuRenderer::prepare runs before any pass");
+        let shading = job.shading;
+        let n = job.held.global.map(|v| v as f64);
+        let size = plan.size;
+        let scale = tvr_scene::DVec3::new(n[0] / size.x, n[1] / size.y, n[2] / size.z);
+        let offset = tvr_scene::DVec3::new(0.5 * n[0] - 0.5, 0.5 * n[1] - 0.5, 0.5 * n[2] - 0.5);
+        let cam = &plan.camera;
+        let t = cam.tan_half_fov();
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        let tw = t * w / h;
+        let l_dot_h = plan.l.dot(plan.h);
+        let eye_h = plan.eye.dot(plan.h);
+        let sigma = shading.scattering * (plan.spacing / l_dot_h).sqrt() / plan.light.texel_size();
+        let rad = if shading.scattering > 0.0 {
+            (3.0 * sigma).ceil().max(0.0) as usize
+        } else {
+            0
+        };
+        let weights: Vec<f32> = if rad > 0 {
+            let g = |i: f64| (-(i * i) / (2.0 * sigma * sigma)).exp();
+            let norm: f64 = (-(rad as isize)..=rad as isize).map(|i| g(i as f64)).sum();
+            (-(rad as isize)..=rad as isize)
+                .map(|i| (g(i as f64) / norm) as f32)
+                .collect()
+        } else {
+            vec![0.0]
+        };
+        // Curves: every point with the slope to the next.
+        let mut points: Vec<[f32; 4]> = Vec::new();
+        let (mut start, mut count) = ([0u32; 4], [0u32; 4]);
+        for (c, curve) in job.transfer.curves.iter().enumerate() {
+            let p = curve.points();
+            start[c] = points.len() as u32;
+            count[c] = p.len() as u32;
+            for (i, &(x, y)) in p.iter().enumerate() {
+                let slope = match p.get(i + 1) {
+                    Some(&(x1, y1)) => (y1 - y) / (x1 - x),
+                    None => 0.0,
+                };
+                points.push([x as f32, y as f32, slope as f32, 0.0]);
+            }
+        }
+        let region = &job.region;
+        let frame = FrameUniform {
+            eye: v4(plan.eye, eye_h),
+            f: v4(plan.basis.f, 0.0),
+            r: v4(plan.basis.r, 0.0),
+            u: v4(plan.basis.u, 0.0),
+            // a = x·2tw/W + tw/W − tw, b = y·(−2t/H) + t − t/H.
+            ray_ab: [
+                (2.0 * tw / w) as f32,
+                (tw / w - tw) as f32,
+                (-2.0 * t / h) as f32,
+                (t - t / h) as f32,
+            ],
+            h: v4(plan.h, 0.0),
+            l: v4(plan.l, l_dot_h),
+            e_x: v4(plan.light.e_x, plan.light.a),
+            e_y: v4(plan.light.e_y, res as f64),
+            scale: v4(scale, 0.0),
+            offset: v4(offset, 0.0),
+            vlo: std::array::from_fn(|a| {
+                if a < 3 {
+                    (region.lo[a] * n[a] - 0.5) as f32
+                } else {
+                    0.0
+                }
+            }),
+            vhi: std::array::from_fn(|a| {
+                if a < 3 {
+                    (region.hi[a] * n[a] - 0.5) as f32
+                } else {
+                    0.0
+                }
+            }),
+            closed: std::array::from_fn(|a| (a < 3 && region.hi_closed[a]) as u32),
+            global: std::array::from_fn(|a| if a < 3 { job.held.global[a] as i32 } else { 0 }),
+            origin: std::array::from_fn(|a| if a < 3 { job.held.origin[a] as i32 } else { 0 }),
+            rect: [rect.x as u32, rect.y as u32, rect.w as u32, rect.h as u32],
+            shade: [
+                (plan.spacing / plan.voxel_spacing) as f32,
+                shading.ambient as f32,
+                shading.diffuse as f32,
+                if plan.front_to_back { 1.0 } else { 0.0 },
+            ],
+            misc: [
+                (plan.spacing / l_dot_h / plan.voxel_spacing) as f32,
+                rad as f32,
+                0.0,
+                0.0,
+            ],
+            curve_start: start,
+            curve_count: count,
+        };
+        let u = wgpu::BufferUsages::UNIFORM;
+        let s = wgpu::BufferUsages::STORAGE;
+        let src = wgpu::BufferUsages::COPY_SRC;
+        let dst = wgpu::BufferUsages::COPY_DST;
+        let nk = slices.end;
+        let frame_buf = self.init("frame", bytemuck::bytes_of(&frame), u);
+        let points_buf = self.init("points", bytemuck::cast_slice(&points), s);
+        let weights_buf = self.init("weights", bytemuck::cast_slice(&weights), s);
+        let eye_len = (rect.w * rect.h * 16) as u64;
+        let eye_buf = self.buffer("eye", eye_len, s | src | dst);
+        let light_len = (res * res * 4) as u64;
+        let light_buf = self.init("light", bytemuck::cast_slice(initial), s | src);
+        let light_tmp = self.buffer("light_tmp", light_len, s);
+        let counts_len = (nk * 4) as u64;
+        let counts_buf = self.buffer("counts", counts_len, s | src | dst);
+        let mut slice_bytes = vec![0u8; nk * self.slice_stride as usize];
+        for k in slices.clone() {
+            let c = plan.plane(k);
+            let su = SliceUniform {
+                c_eye: (c - eye_h) as f32,
+                c: c as f32,
+                k: k as u32,
+                pad: 0,
+            };
+            let at = k * self.slice_stride as usize;
+            slice_bytes[at..at + std::mem::size_of::<SliceUniform>()]
+                .copy_from_slice(bytemuck::bytes_of(&su));
+        }
+        let slice_buf = self.init("slices", &slice_bytes, u);
+        let group0 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("frame"),
+            layout: &self.layout0,
+            entries: &[
+                entry(0, &frame_buf),
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&volume.view),
+                },
+                entry(2, &points_buf),
+                entry(3, &eye_buf),
+                entry(4, &light_buf),
+                entry(5, &light_tmp),
+                entry(6, &counts_buf),
+                entry(7, &weights_buf),
+            ],
+        });
+        let group1 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("slice"),
+            layout: &self.layout1,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &slice_buf,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<SliceUniform>() as u64),
+                }),
+            }],
+        });
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        enc.clear_buffer(&eye_buf, 0, None);
+        enc.clear_buffer(&counts_buf, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("slices"),
+                timestamp_writes: None,
+            });
+            pass.set_bind_group(0, &group0, &[]);
+            let eye_groups = (rect.w.div_ceil(8) as u32, rect.h.div_ceil(8) as u32);
+            let light_groups = res.div_ceil(16) as u32;
+            for k in slices.clone() {
+                pass.set_bind_group(1, &group1, &[(k as u64 * self.slice_stride) as u32]);
+                if eye {
+                    pass.set_pipeline(&self.eye);
+                    pass.dispatch_workgroups(eye_groups.0, eye_groups.1, 1);
+                }
+                // Pass 2's last update feeds none of its slices, and
+                // without k_d nothing reads the light buffer.
+                if !eye || (shading.diffuse > 0.0 && k + 1 < slices.end) {
+                    pass.set_pipeline(&self.light);
+                    pass.dispatch_workgroups(light_groups, light_groups, 1);
+                    if rad > 0 {
+                        pass.set_pipeline(&self.blur_x);
+                        pass.dispatch_workgroups(light_groups, light_groups, 1);
+                        pass.set_pipeline(&self.blur_y);
+                        pass.dispatch_workgroups(light_groups, light_groups, 1);
+                    }
+                }
+            }
+        }
+        let mr = wgpu::BufferUsages::MAP_READ | dst;
+        let eye_back = self.buffer("eye_back", eye_len, mr);
+        let light_back = self.buffer("light_back", light_len, mr);
+        let counts_back = self.buffer("counts_back", counts_len, mr);
+        if eye {
+            enc.copy_buffer_to_buffer(&eye_buf, 0, &eye_back, 0, eye_len);
+        } else {
+            enc.copy_buffer_to_buffer(&light_buf, 0, &light_back, 0, light_len);
+        }
+        enc.copy_buffer_to_buffer(&counts_buf, 0, &counts_back, 0, counts_len);
+        self.queue.submit([enc.finish()]);
+        let samples: u64 =
+            bytemuck::pod_collect_to_vec::<u8, u32>(&self.read(&counts_back, counts_len))
+                .iter()
+                .map(|&c| u64::from(c))
+                .sum();
+        if eye {
+            let pixels: Vec<Rgba> = bytemuck::pod_collect_to_vec(&self.read(&eye_back, eye_len));
+            (Framelet { rect, pixels }, Vec::new(), samples)
+        } else {
+            let light = bytemuck::pod_collect_to_vec(&self.read(&light_back, light_len));
+            (empty, light, samples)
+        }
+    }
+}
+
+impl RegionRenderer for GpuRenderer {
+    fn name(&self) -> &str {
+        "gpu"
+    }
+
+    fn prepare(&mut self, held: &Held) -> Result<()> {
+        let dims = held.densities.dims;
+        if let Some(a) = (0..3).find(|&a| dims[a] > self.max_3d as usize) {
+            return Err(FileError::usage(format!(
+                "the volume's {}x{}x{} voxels do not fit {}: its 3D textures are at most {} voxels a side ({} has {}); use --backend cpu, or more ranks with --decomposition objdiv",
+                dims[0], dims[1], dims[2], self.summary.name, self.max_3d,
+                ["x", "y", "z"][a], dims[a]
+            )));
+        }
+        let size = wgpu::Extent3d {
+            width: dims[0] as u32,
+            height: dims[1] as u32,
+            depth_or_array_layers: dims[2] as u32,
+        };
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("densities"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D3,
+            format: wgpu::TextureFormat::R32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+            texture_binding_view_dimension: None,
+        });
+        self.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(&held.densities.data),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(4 * dims[0] as u32),
+                rows_per_image: Some(dims[1] as u32),
+            },
+            size,
+        );
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        self.volume = Some(Volume { view, dims });
+        Ok(())
+    }
+
+    fn transmittance(&self, job: &Job<'_>) -> (Vec<f32>, PassStats) {
+        let ones = vec![1.0f32; job.plan.light.res * job.plan.light.res];
+        let (_, light, samples) = self.run(job, &ones, false);
+        (light, PassStats { samples })
+    }
+
+    fn framelet(&self, job: &Job<'_>, initial: &[f32]) -> (Framelet, PassStats) {
+        let (framelet, _, samples) = self.run(job, initial, true);
+        (framelet, PassStats { samples })
+    }
+}

@@ -1,0 +1,266 @@
+// The half-angle slicing passes of one region, one dispatch per slice and
+// step (docs/design.md, "Optical model"): `eye_slice` draws slice k into
+// the eye buffer with the light buffer T_k, `light_slice` turns T_k into
+// T_{k+1} = T_k·(1 − α'_light), `blur_x`/`blur_y` apply forward
+// scattering. Positions are world space (p) and voxel index space
+// (v = u·n − ½ = p·scale + offset), all in f32.
+
+struct Frame {
+    // Eye position (world); w: eye·h.
+    eye: vec4<f32>,
+    // Pixel (x, y) looks along f + (x·rx + r0)·r + (y·uy + u0)·u.
+    f: vec4<f32>,
+    r: vec4<f32>,
+    u: vec4<f32>,
+    // With tw = tan(fov_y/2)·W/H: a = x·ray_ab.x + ray_ab.y
+    // (2tw/W, tw/W − tw), b = y·ray_ab.z + ray_ab.w (−2t/H, t − t/H).
+    ray_ab: vec4<f32>,
+    // Half vector (world).
+    h: vec4<f32>,
+    // Direction toward the light (world); w: l·h.
+    l: vec4<f32>,
+    // Light-buffer axes (world); e_x.w: a, e_y.w: R (as f32).
+    e_x: vec4<f32>,
+    e_y: vec4<f32>,
+    // Voxel index of world p: p·scale + offset.
+    scale: vec4<f32>,
+    offset: vec4<f32>,
+    // The owned voxel-index box [vlo, vhi), closed at vhi where `closed`.
+    vlo: vec4<f32>,
+    vhi: vec4<f32>,
+    closed: vec4<u32>,
+    // Global voxel counts (xyz) and the held box's first global voxel.
+    global: vec4<i32>,
+    origin: vec4<i32>,
+    // The framelet's rectangle: x, y, w, h (pixels).
+    rect: vec4<u32>,
+    // x: Δ/δ (opacity-correction numerator), y: k_a, z: k_d,
+    // w: 1 front to back, 0 back to front.
+    shade: vec4<f32>,
+    // x: light exponent Δ/(l·h)/δ, y: blur radius (texels), zw: unused.
+    misc: vec4<f32>,
+    // Control points of the R, G, B, A curves in `points`: first index and
+    // count of each.
+    curve_start: vec4<u32>,
+    curve_count: vec4<u32>,
+};
+
+struct Slice {
+    // c_k − eye·h for the eye, c_k for the light; the slice index.
+    c_eye: f32,
+    c: f32,
+    k: u32,
+    pad: u32,
+};
+
+@group(0) @binding(0) var<uniform> fr: Frame;
+@group(0) @binding(1) var volume: texture_3d<f32>;
+// x, y, slope to the next point, 0.
+@group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> eye_buf: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> light: array<f32>;
+@group(0) @binding(5) var<storage, read_write> light_tmp: array<f32>;
+@group(0) @binding(6) var<storage, read_write> counts: array<atomic<u32>>;
+@group(0) @binding(7) var<storage, read> weights: array<f32>;
+@group(1) @binding(0) var<uniform> sl: Slice;
+
+var<workgroup> wg_count: atomic<u32>;
+
+// Does the region own the sample at voxel index v?
+fn owns(v: vec3<f32>) -> bool {
+    for (var a = 0u; a < 3u; a++) {
+        if !(v[a] >= fr.vlo[a] && (v[a] < fr.vhi[a] || (fr.closed[a] != 0u && v[a] <= fr.vhi[a]))) {
+            return false;
+        }
+    }
+    return true;
+}
+
+// Trilinear, clamp-to-edge density at voxel index v (owned, so within
+// [−½, n − ½]), from eight loads of the held voxels.
+fn density(v: vec3<f32>) -> f32 {
+    let fl = floor(v);
+    let f = v - fl;
+    let i = vec3<i32>(fl);
+    let last = fr.global.xyz - vec3<i32>(1);
+    let i0 = clamp(i, vec3<i32>(0), last) - fr.origin.xyz;
+    let i1 = clamp(i + vec3<i32>(1), vec3<i32>(0), last) - fr.origin.xyz;
+    let c000 = textureLoad(volume, vec3<i32>(i0.x, i0.y, i0.z), 0).r;
+    let c100 = textureLoad(volume, vec3<i32>(i1.x, i0.y, i0.z), 0).r;
+    let c010 = textureLoad(volume, vec3<i32>(i0.x, i1.y, i0.z), 0).r;
+    let c110 = textureLoad(volume, vec3<i32>(i1.x, i1.y, i0.z), 0).r;
+    let c001 = textureLoad(volume, vec3<i32>(i0.x, i0.y, i1.z), 0).r;
+    let c101 = textureLoad(volume, vec3<i32>(i1.x, i0.y, i1.z), 0).r;
+    let c011 = textureLoad(volume, vec3<i32>(i0.x, i1.y, i1.z), 0).r;
+    let c111 = textureLoad(volume, vec3<i32>(i1.x, i1.y, i1.z), 0).r;
+    let c00 = mix(c000, c100, f.x);
+    let c10 = mix(c010, c110, f.x);
+    let c01 = mix(c001, c101, f.x);
+    let c11 = mix(c011, c111, f.x);
+    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
+}
+
+// Curve `c` (0..3: R, G, B, A) at density d: piecewise linear through its
+// points, constant beyond the first and the last.
+fn curve(c: u32, d: f32) -> f32 {
+    let s = fr.curve_start[c];
+    let n = fr.curve_count[c];
+    if d <= points[s].x {
+        return points[s].y;
+    }
+    var j = s;
+    // The last point at or below d (points are few: a linear walk).
+    for (var i = s + 1u; i < s + n; i++) {
+        if points[i].x <= d {
+            j = i;
+        } else {
+            break;
+        }
+    }
+    if j == s + n - 1u {
+        return points[j].y;
+    }
+    let p = points[j];
+    return p.y + (d - p.x) * p.z;
+}
+
+// α' = 1 − (1 − A)^e.
+fn corrected(a: f32, e: f32) -> f32 {
+    if a >= 1.0 {
+        return 1.0;
+    }
+    if a <= 0.0 {
+        return 0.0;
+    }
+    return 1.0 - exp2(e * log2(1.0 - a));
+}
+
+// Bilinear light-buffer lookup at world p, indices clamped to [0, R − 1].
+fn lookup(p: vec3<f32>) -> f32 {
+    let a = fr.e_x.w;
+    let res = u32(fr.e_y.w);
+    let k = fr.e_y.w / (2.0 * a);
+    let s = (dot(p, fr.e_x.xyz) + a) * k - 0.5;
+    let t = (dot(p, fr.e_y.xyz) + a) * k - 0.5;
+    let s0 = floor(s);
+    let t0 = floor(t);
+    let fs = s - s0;
+    let ft = t - t0;
+    let hi = i32(res) - 1;
+    let i0 = u32(clamp(i32(s0), 0, hi));
+    let i1 = u32(clamp(i32(s0) + 1, 0, hi));
+    let j0 = u32(clamp(i32(t0), 0, hi));
+    let j1 = u32(clamp(i32(t0) + 1, 0, hi));
+    return (1.0 - fs) * (1.0 - ft) * light[i0 + res * j0]
+        + fs * (1.0 - ft) * light[i1 + res * j0]
+        + (1.0 - fs) * ft * light[i0 + res * j1]
+        + fs * ft * light[i1 + res * j1];
+}
+
+fn add_count(lid: u32, n: u32) {
+    if n > 0u {
+        atomicAdd(&wg_count, n);
+    }
+    workgroupBarrier();
+    if lid == 0u {
+        let total = atomicLoad(&wg_count);
+        if total > 0u {
+            atomicAdd(&counts[sl.k], total);
+        }
+    }
+}
+
+@compute @workgroup_size(8, 8)
+fn eye_slice(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    if lid == 0u {
+        atomicStore(&wg_count, 0u);
+    }
+    workgroupBarrier();
+    var sampled = 0u;
+    if gid.x < fr.rect.z && gid.y < fr.rect.w {
+        let x = f32(fr.rect.x + gid.x);
+        let y = f32(fr.rect.y + gid.y);
+        let dir = normalize(fr.f.xyz + (x * fr.ray_ab.x + fr.ray_ab.y) * fr.r.xyz
+            + (y * fr.ray_ab.z + fr.ray_ab.w) * fr.u.xyz);
+        let dh = dot(dir, fr.h.xyz);
+        let t = sl.c_eye / dh;
+        if t > 0.0 {
+            let p = fr.eye.xyz + t * dir;
+            let v = p * fr.scale.xyz + fr.offset.xyz;
+            if owns(v) {
+                sampled = 1u;
+                let d = density(v);
+                let alpha = corrected(curve(3u, d), fr.shade.x / abs(dh));
+                if alpha > 0.0 {
+                    let tk = lookup(p);
+                    let w = alpha * (fr.shade.y + fr.shade.z * tk);
+                    let src = vec4<f32>(w * curve(0u, d), w * curve(1u, d), w * curve(2u, d), alpha);
+                    let at = gid.x + fr.rect.z * gid.y;
+                    let dst = eye_buf[at];
+                    if fr.shade.w > 0.5 {
+                        eye_buf[at] = dst + (1.0 - dst.w) * src; // dst over src
+                    } else {
+                        eye_buf[at] = src + (1.0 - alpha) * dst; // src over dst
+                    }
+                }
+            }
+        }
+    }
+    add_count(lid, sampled);
+}
+
+@compute @workgroup_size(16, 16)
+fn light_slice(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    if lid == 0u {
+        atomicStore(&wg_count, 0u);
+    }
+    workgroupBarrier();
+    var sampled = 0u;
+    let res = u32(fr.e_y.w);
+    if gid.x < res && gid.y < res {
+        let a = fr.e_x.w;
+        let step = 2.0 * a / fr.e_y.w;
+        let q = (-a + (f32(gid.x) + 0.5) * step) * fr.e_x.xyz + (-a + (f32(gid.y) + 0.5) * step) * fr.e_y.xyz;
+        let p = q + fr.l.xyz * ((sl.c - dot(q, fr.h.xyz)) / fr.l.w);
+        let v = p * fr.scale.xyz + fr.offset.xyz;
+        if owns(v) {
+            sampled = 1u;
+            let alpha = corrected(curve(3u, density(v)), fr.misc.x);
+            let at = gid.x + res * gid.y;
+            light[at] = light[at] * (1.0 - alpha);
+        }
+    }
+    add_count(lid, sampled);
+}
+
+// Forward scattering, rows then columns: light → light_tmp → light, with
+// the normalised weights w[−rad..=rad] at weights[o + rad], clamp to edge.
+@compute @workgroup_size(16, 16)
+fn blur_x(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let res = u32(fr.e_y.w);
+    if gid.x >= res || gid.y >= res {
+        return;
+    }
+    let rad = i32(fr.misc.y);
+    var acc = 0.0;
+    for (var o = -rad; o <= rad; o++) {
+        let i = u32(clamp(i32(gid.x) + o, 0, i32(res) - 1));
+        acc += weights[o + rad] * light[i + res * gid.y];
+    }
+    light_tmp[gid.x + res * gid.y] = acc;
+}
+
+@compute @workgroup_size(16, 16)
+fn blur_y(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let res = u32(fr.e_y.w);
+    if gid.x >= res || gid.y >= res {
+        return;
+    }
+    let rad = i32(fr.misc.y);
+    var acc = 0.0;
+    for (var o = -rad; o <= rad; o++) {
+        let j = u32(clamp(i32(gid.y) + o, 0, i32(res) - 1));
+        acc += weights[o + rad] * light_tmp[gid.x + res * j];
+    }
+    light[gid.x + res * gid.y] = acc;
+}
