@@ -58,7 +58,6 @@ struct SliceUniform {
 #[derive(Debug)]
 struct Volume {
     view: wgpu::TextureView,
-    dims: [usize; 3],
 }
 
 /// The GPU half-angle renderer of one region.
@@ -538,7 +537,7 @@ impl RegionRenderer for GpuRenderer {
             size,
         );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        self.volume = Some(Volume { view, dims });
+        self.volume = Some(Volume { view });
         Ok(())
     }
 
