@@ -73,14 +73,15 @@ pub fn adapters() -> Vec<(wgpu::Adapter, AdapterSummary)> {
 }
 
 /// Opens the renderer on adapter `index` of [`adapters`] (which `want`
-/// must allow), or on the first hardware adapter, or, with
-/// [`Want::Any`], on the first adapter of any kind. The error names what
-/// was found and the way out (`--backend cpu`).
-pub fn open(want: Want, index: Option<usize>) -> Result<GpuRenderer> {
+/// must allow), or else on hardware adapter `local_rank mod count` (so the
+/// ranks of one node spread over its GPUs), or, with [`Want::Any`] and no
+/// hardware adapter, on the first one of any kind. The error lists what
+/// was found and gives the way out (`--backend cpu`).
+pub fn open(want: Want, index: Option<usize>, local_rank: usize) -> Result<GpuRenderer> {
     let all = adapters();
     let listing = || {
         if all.is_empty() {
-            "no Vulkan adapter was found (is a Vulkan driver installed? Debian: mesa-vulkan-drivers libvulkan1)".to_string()
+            "no Vulkan adapter was found (is a Vulkan driver installed? on Debian: mesa-vulkan-drivers libvulkan1)".to_string()
         } else {
             let names: Vec<String> = all
                 .iter()
@@ -90,10 +91,9 @@ pub fn open(want: Want, index: Option<usize>) -> Result<GpuRenderer> {
             format!("the adapters are {}", names.join(", "))
         }
     };
-    let allowed = |s: &AdapterSummary| want == Want::Any || s.is_hardware();
     let pick = match index {
         Some(i) => match all.get(i) {
-            Some((_, s)) if allowed(s) => i,
+            Some((_, s)) if want == Want::Any || s.is_hardware() => i,
             Some((_, s)) => {
                 return Err(FileError::usage(format!(
                     "--gpu {i}: {} is a software adapter, used only with --backend gpu",
@@ -107,19 +107,19 @@ pub fn open(want: Want, index: Option<usize>) -> Result<GpuRenderer> {
                 )))
             }
         },
-        None => match all
-            .iter()
-            .position(|(_, s)| s.is_hardware())
-            .or_else(|| (want == Want::Any && !all.is_empty()).then_some(0))
-        {
-            Some(i) => i,
-            None => {
+        None => {
+            let hardware: Vec<usize> = (0..all.len()).filter(|&i| all[i].1.is_hardware()).collect();
+            if !hardware.is_empty() {
+                hardware[local_rank % hardware.len()]
+            } else if want == Want::Any && !all.is_empty() {
+                0
+            } else {
                 return Err(FileError::usage(format!(
                     "no GPU to render on: {}; use --backend cpu",
                     listing()
-                )))
+                )));
             }
-        },
+        }
     };
     let (adapter, summary) = all.into_iter().nth(pick).expect("picked from the list");
     GpuRenderer::on(adapter, summary)

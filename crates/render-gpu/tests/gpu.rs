@@ -42,7 +42,7 @@ fn gpu() -> Option<GpuRenderer> {
     if std::env::var_os("LP_NUM_THREADS").is_none() {
         std::env::set_var("LP_NUM_THREADS", "2");
     }
-    match open(Want::Any, None) {
+    match open(Want::Any, None, 0) {
         Ok(g) => Some(g),
         Err(e) => {
             assert!(

@@ -100,6 +100,30 @@ impl Decomposition {
     }
 }
 
+/// Which renderer draws the frames (`--backend`, TOML `backend`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// The CPU renderer.
+    Cpu,
+    /// The GPU renderer, on any adapter (a software one too).
+    Gpu,
+    /// A hardware GPU when there is one, else the CPU.
+    #[default]
+    Auto,
+}
+
+impl Backend {
+    /// `cpu`, `gpu` or `auto`.
+    pub fn parse(s: &str) -> std::result::Result<Backend, String> {
+        match s {
+            "cpu" => Ok(Backend::Cpu),
+            "gpu" => Ok(Backend::Gpu),
+            "auto" => Ok(Backend::Auto),
+            w => Err(format!("expected `cpu`, `gpu` or `auto`, found `{w}`")),
+        }
+    }
+}
+
 /// Render settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Render {
@@ -113,6 +137,11 @@ pub struct Render {
     pub threads: Option<usize>,
     /// Distribution over ranks.
     pub decomposition: Decomposition,
+    /// The renderer.
+    pub backend: Backend,
+    /// The GPU adapter (an index of the machine's adapters); `None`: the
+    /// rank's local index modulo the hardware adapters.
+    pub gpu: Option<usize>,
 }
 
 impl Default for Render {
@@ -123,6 +152,8 @@ impl Default for Render {
             background: [0.0; 3],
             threads: None,
             decomposition: Decomposition::ObjDiv,
+            backend: Backend::Auto,
+            gpu: None,
         }
     }
 }
@@ -197,6 +228,10 @@ pub struct Overrides {
     pub threads: Option<usize>,
     /// `--decomposition`
     pub decomposition: Option<Decomposition>,
+    /// `--backend`
+    pub backend: Option<Backend>,
+    /// `--gpu N`
+    pub gpu: Option<usize>,
 }
 
 /// File extensions that name a volume rather than a scene.
@@ -305,6 +340,12 @@ impl Scene {
         }
         if let Some(d) = o.decomposition {
             self.render.decomposition = d;
+        }
+        if let Some(b) = o.backend {
+            self.render.backend = b;
+        }
+        if o.gpu.is_some() {
+            self.render.gpu = o.gpu;
         }
         self.validate()
     }
@@ -500,6 +541,8 @@ slices = 77
 shadow_res = 128
 background = [0.1, 0.2, 0.3]
 threads = 1
+backend = "gpu"
+gpu = 1
 "#;
         let dir = tmp("B.curve", b"0 0.25\n").parent().unwrap().to_path_buf();
         let p = tmp("s.toml", text.as_bytes());
@@ -514,6 +557,8 @@ threads = 1
         assert_eq!(s.render.slices, Some(77));
         assert_eq!(s.render.background, [0.1, 0.2, 0.3]);
         assert_eq!(s.render.threads, Some(1));
+        assert_eq!(s.render.backend, Backend::Gpu);
+        assert_eq!(s.render.gpu, Some(1));
         match &s.transfer {
             TransferSource::Inline(tf) => assert_eq!(tf.eval(0.3)[2], 0.25),
             _ => panic!("inline curves expected"),
@@ -530,6 +575,13 @@ threads = 1
             b"volume = \"v.nrrd\"\n[render]\nslices = \"many\"\n",
         );
         assert_eq!(Scene::load(&p).unwrap_err().line, Some(3));
+        let p = tmp(
+            "bad3.toml",
+            b"volume = \"v.nrrd\"\n[render]\nslices = 10\nbackend = \"cuda\"\n",
+        );
+        let e = Scene::load(&p).unwrap_err();
+        assert_eq!(e.line, Some(4), "{e}");
+        assert!(e.message.contains("`cpu`, `gpu` or `auto`"), "{e}");
     }
 
     #[test]

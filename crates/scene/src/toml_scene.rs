@@ -1,7 +1,7 @@
 //! TOML scene files: every setting of a scene in one file (schema in the
 //! README). Relative paths are relative to the scene file.
 
-use crate::{Decomposition, LightDir, Overrides, Scene, TransferSource};
+use crate::{Backend, Decomposition, LightDir, Overrides, Scene, TransferSource};
 use glam::DVec3;
 use serde::Deserialize;
 use std::path::Path;
@@ -69,6 +69,8 @@ struct RenderT {
     shadow_res: Option<usize>,
     background: Option<[f64; 3]>,
     threads: Option<usize>,
+    backend: Option<String>,
+    gpu: Option<usize>,
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -156,6 +158,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         range: None,
         threads: r.threads,
         decomposition: None,
+        backend: match &r.backend {
+            Some(b) => Some(Backend::parse(b).map_err(|m| err("backend", m))?),
+            None => None,
+        },
+        gpu: r.gpu,
     };
     scene
         .apply(&settings)

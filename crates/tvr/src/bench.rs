@@ -9,6 +9,7 @@ use std::path::Path;
 use std::time::Instant;
 use tvr_composite::Comm;
 use tvr_error::{FileError, Result};
+use tvr_frame::RegionRenderer;
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -46,6 +47,11 @@ pub fn run(
     }
     let scene = load_scene(path, flags)?;
     let (renderer, data) = start::start(&scene, comm)?;
+    if ceiling && renderer.cpu().is_none() {
+        return Err(FileError::usage(
+            "--ceiling measures the CPU's sampling ceiling; the GPU backend has none yet (use --backend cpu)",
+        ));
+    }
     let root = comm.rank() == 0;
     // Per frame: the frame time on this rank, then its pass times, bytes
     // sent and samples; rank 0 gathers them.
@@ -105,7 +111,8 @@ pub fn run(
     // the whole volume).
     let ceil = ceiling.then(|| {
         let voxels = renderer
-            .voxels()
+            .cpu()
+            .and_then(|r| r.voxels())
             .expect("the renderer was prepared by start");
         let rate = |n: usize, per: usize| {
             let mut v: Vec<f64> = (0..5)
@@ -154,6 +161,11 @@ pub fn run(
             "peak_memory_kib_per_rank": peak_kib,
             "kernels": kernels,
             "cpu": cpu,
+            "backend": renderer.name(),
+            "adapter": renderer.gpu().map(|g| {
+                let a = g.adapter();
+                serde_json::json!({"name": a.name, "driver": a.driver, "device_type": a.device_type})
+            }),
         });
         if let Some(c) = &ceil {
             j["ceiling_in_cache_samples_per_second"] = serde_json::json!(c.cache);
@@ -180,7 +192,15 @@ pub fn run(
             scene.render.shadow_res,
             comm.size(),
         );
-        println!("  {kernels} kernels on {cpu}");
+        match renderer.gpu() {
+            Some(g) => println!(
+                "  gpu backend on {} ({}, {})",
+                g.adapter().name,
+                g.adapter().device_type,
+                g.adapter().driver
+            ),
+            None => println!("  cpu backend: {kernels} kernels on {cpu}"),
+        }
         println!(
             "  median {med:.1} ms/frame ({:.2} fps), min {lo:.1}, max {hi:.1}",
             1e3 / med

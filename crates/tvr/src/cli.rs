@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use tvr_composite::Compositor;
 use tvr_error::Result;
-use tvr_scene::{DVec3, Decomposition, LightDir, Overrides, Scene, MAX_ELEVATION};
+use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, MAX_ELEVATION};
 
 #[derive(Parser)]
 #[command(
@@ -168,6 +168,14 @@ pub struct SceneFlags {
     /// objdiv, halfvecdiv or auto (for distributed runs) [default: the config's, else objdiv].
     #[arg(long, value_parser = decomposition)]
     decomposition: Option<Decomposition>,
+    /// The renderer: cpu, gpu (any adapter, a software one too) or auto (a
+    /// hardware GPU when there is one, else the CPU) [default: the scene's, else auto].
+    #[arg(long, value_parser = Backend::parse)]
+    backend: Option<Backend>,
+    /// The GPU adapter, an index of the machine's Vulkan adapters [default:
+    /// the rank's local index modulo the hardware GPUs].
+    #[arg(long, value_name = "N")]
+    gpu: Option<usize>,
     /// Pass-3 compositing over ranks: direct, radixk or reduce.
     #[arg(long, value_parser = Compositor::parse, default_value = "direct")]
     pub compositor: Compositor,
@@ -206,6 +214,8 @@ impl SceneFlags {
             range: self.range,
             threads: self.threads,
             decomposition: self.decomposition,
+            backend: self.backend,
+            gpu: self.gpu,
         }
     }
 }

@@ -15,7 +15,6 @@ use std::path::Path;
 use tvr_composite::{Comm, Compositor};
 use tvr_error::{FileError, Result};
 use tvr_frame::{all_gather_f64, all_sum, RankData};
-use tvr_render_cpu::CpuRenderer;
 use tvr_scene::{density_histogram, DVec3, LightDir, Scene, TransferSource};
 use tvr_server::protocol::{
     curves_from_json, curves_json, CurvesJson, DISTANCE_RANGE, MAX_SLICES, SHADOW_RES_RANGE,
@@ -231,7 +230,7 @@ fn apply(s: &Settings, base: &Scene, data: &mut RankData) -> Result<Scene> {
 struct Root<'a> {
     base: Scene,
     data: RankData,
-    renderer: CpuRenderer,
+    renderer: start::Renderer,
     comm: &'a dyn Comm,
     compositor: Compositor,
 }
@@ -268,7 +267,7 @@ impl Backend for Root<'_> {
 fn follow(
     base: &Scene,
     data: &mut RankData,
-    renderer: &CpuRenderer,
+    renderer: &start::Renderer,
     comm: &dyn Comm,
     compositor: Compositor,
 ) -> Result<()> {

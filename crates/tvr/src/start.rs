@@ -1,14 +1,121 @@
-//! What every rendering command does first: set the worker threads, read
-//! this rank's share of the scene's data and prepare the renderer with it;
-//! and the progress bar of the commands that render many frames.
+//! What every rendering command does first: set the worker threads, pick
+//! the renderer (`--backend`), read this rank's share of the scene's data
+//! and prepare the renderer with it; and the progress bar of the commands
+//! that render many frames.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
-use tvr_composite::Comm;
+use tvr_composite::{Comm, Framelet};
 use tvr_error::Result;
-use tvr_frame::RankData;
+use tvr_frame::{Held, Job, PassStats, RankData, RegionRenderer};
 use tvr_render_cpu::CpuRenderer;
-use tvr_scene::Scene;
+use tvr_render_gpu::{GpuRenderer, Want};
+use tvr_scene::{Backend, Scene};
+
+/// The renderer a command runs: the CPU's or the GPU's.
+#[derive(Debug)]
+pub enum Renderer {
+    /// `--backend cpu`, or `auto` without a hardware GPU.
+    Cpu(CpuRenderer),
+    /// `--backend gpu`, or `auto` with a hardware GPU.
+    Gpu(Box<GpuRenderer>),
+}
+
+impl Renderer {
+    fn inner(&self) -> &dyn RegionRenderer {
+        match self {
+            Renderer::Cpu(r) => r,
+            Renderer::Gpu(r) => r.as_ref(),
+        }
+    }
+
+    /// The CPU renderer, if it is the one.
+    pub fn cpu(&self) -> Option<&CpuRenderer> {
+        match self {
+            Renderer::Cpu(r) => Some(r),
+            Renderer::Gpu(_) => None,
+        }
+    }
+
+    /// The GPU renderer, if it is the one.
+    pub fn gpu(&self) -> Option<&GpuRenderer> {
+        match self {
+            Renderer::Gpu(r) => Some(r),
+            Renderer::Cpu(_) => None,
+        }
+    }
+
+    /// `cpu`, or `gpu: <adapter> (<type>)`, for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            Renderer::Cpu(_) => "cpu".to_string(),
+            Renderer::Gpu(g) => format!("gpu: {} ({})", g.adapter().name, g.adapter().device_type),
+        }
+    }
+}
+
+impl RegionRenderer for Renderer {
+    fn name(&self) -> &str {
+        self.inner().name()
+    }
+
+    fn prepare(&mut self, held: &Held) -> Result<()> {
+        match self {
+            Renderer::Cpu(r) => r.prepare(held),
+            Renderer::Gpu(r) => r.prepare(held),
+        }
+    }
+
+    fn transmittance(&self, job: &Job<'_>) -> (Vec<f32>, PassStats) {
+        self.inner().transmittance(job)
+    }
+
+    fn framelet(&self, job: &Job<'_>, initial: &[f32]) -> (Framelet, PassStats) {
+        self.inner().framelet(job, initial)
+    }
+}
+
+/// This rank's index among the ranks of its node, as the MPI launchers
+/// and SLURM give it (0 outside them).
+fn local_rank() -> usize {
+    [
+        "OMPI_COMM_WORLD_LOCAL_RANK",
+        "SLURM_LOCALID",
+        "MPI_LOCALRANKID",
+        "PMI_LOCAL_RANK",
+    ]
+    .iter()
+    .find_map(|v| std::env::var(v).ok()?.parse().ok())
+    .unwrap_or(0)
+}
+
+/// The renderer `scene` asks for; `auto` says on stderr (rank 0) which it
+/// took and, falling back to the CPU, why.
+fn choose(scene: &Scene, comm: &dyn Comm) -> Result<Renderer> {
+    let gpu = |want| {
+        tvr_render_gpu::open(want, scene.render.gpu, local_rank())
+            .map(|g| Renderer::Gpu(Box::new(g)))
+    };
+    let r = match scene.render.backend {
+        Backend::Cpu => return Ok(Renderer::Cpu(CpuRenderer::default())),
+        Backend::Gpu => gpu(Want::Any)?,
+        Backend::Auto => match gpu(Want::Hardware) {
+            Ok(r) => r,
+            Err(e) => {
+                if comm.rank() == 0 {
+                    // The reason without its advice, which is what auto did.
+                    let why = e.message.trim_end_matches("; use --backend cpu");
+                    eprintln!("tvr: backend cpu (auto: {why}; --backend gpu takes a software one)");
+                }
+                return Ok(Renderer::Cpu(CpuRenderer::default()));
+            }
+        },
+    };
+    if comm.rank() == 0 {
+        eprintln!("tvr: backend {}", r.describe());
+    }
+    Ok(r)
+}
 
 /// Sets the worker-thread count once for the process.
 fn set_threads(scene: &Scene) {
@@ -22,9 +129,9 @@ fn set_threads(scene: &Scene) {
 
 /// Sets the threads, reads and classifies this rank's share of `scene`
 /// (collective over `comm`) and prepares the renderer with it.
-pub fn start(scene: &Scene, comm: &dyn Comm) -> Result<(CpuRenderer, RankData)> {
+pub fn start(scene: &Scene, comm: &dyn Comm) -> Result<(Renderer, RankData)> {
     set_threads(scene);
-    let mut renderer = CpuRenderer::default();
+    let mut renderer = choose(scene, comm)?;
     let data = tvr_frame::prepare(scene, comm, &mut renderer)?;
     Ok((renderer, data))
 }

@@ -47,6 +47,7 @@ fn render(ranks: usize, scene: &Path, args: &[&str], tag: &str) -> Vec<f32> {
         .arg("-o")
         .arg(&out)
         .args(["--width", "48", "--height", "40", "--threads", "1"])
+        .env("LP_NUM_THREADS", "1")
         .args(args)
         .output()
         .unwrap();
@@ -303,6 +304,52 @@ fn rank_pids(parent: u32, rank: usize) -> Vec<u32> {
         }
     }
     out
+}
+
+/// The GPU backend (lavapipe here) under mpirun: the same checks against
+/// the one-rank GPU frame, on the random scene with the sharp plate on a
+/// brick face, both eye orders.
+#[test]
+fn gpu_frames_on_2_to_4_ranks_equal_the_one_rank_gpu_frame() {
+    let probe = tmp("gpu-probe.npy");
+    let r = Command::new(tvr())
+        .args([
+            "render",
+            "synthetic:8x8x8",
+            "--width",
+            "8",
+            "--height",
+            "8",
+            "--backend",
+            "gpu",
+            "-o",
+        ])
+        .arg(&probe)
+        .output()
+        .unwrap();
+    if !r.status.success() {
+        let err = String::from_utf8_lossy(&r.stderr).to_string();
+        assert!(
+            !tvr_testdata::in_ci(),
+            "CI=true, where the GPU backend must run (lavapipe): {err}"
+        );
+        tvr_testdata::skip(&format!("needs a Vulkan adapter: {}", err.trim()));
+        return;
+    }
+    for (seed, view) in [
+        (11u64, ["--azimuth", "25", "--light-camera", "-0.4,0.6,1"]),
+        (23, ["--azimuth", "-35", "--light-world", "0.3,0.4,-1"]),
+    ] {
+        let scene = random_scene(seed);
+        let view: Vec<&str> = view.iter().copied().chain(["--backend", "gpu"]).collect();
+        check_scene(
+            &format!("gpu-random{seed}"),
+            &scene,
+            &view,
+            &[2, 3, 4],
+            &["direct"],
+        );
+    }
 }
 
 #[test]
