@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what a fresh Debian 12 machine lacks to build and test
-# translucentvr: a C toolchain, libclang (for the MPI bindings), OpenMPI and
-# Rust. Idempotent: installs only what is missing. Needs root or sudo for apt.
+# translucentvr: a C toolchain, libclang (for the MPI bindings), OpenMPI,
+# Vulkan on the CPU (lavapipe, for the GPU renderer's tests) and Rust.
+# Idempotent: installs only what is missing. Needs root or sudo for apt.
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 sudo_=""
@@ -15,6 +16,9 @@ command -v mpirun >/dev/null 2>&1 || need+=(openmpi-bin)
 # libclang.so itself: libclang-cpp (which other packages pull in) does not serve bindgen.
 compgen -G "/usr/lib/llvm-*/lib/libclang.so" >/dev/null || need+=(libclang-dev clang)
 command -v python3 >/dev/null 2>&1 || need+=(python3)
+# The GPU renderer's tests run on lavapipe, Mesa's Vulkan on the CPU.
+compgen -G "/usr/share/vulkan/icd.d/lvp_icd.*.json" >/dev/null || need+=(mesa-vulkan-drivers)
+compgen -G "/usr/lib/*/libvulkan.so.1" >/dev/null || need+=(libvulkan1)
 if [ ${#need[@]} -gt 0 ]; then
     echo "setup: installing ${need[*]}"
     $sudo_ apt-get update -qq

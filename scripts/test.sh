@@ -27,6 +27,13 @@ if [ ! -d "$TVR_DATA" ]; then
     echo "test: no data folder $TVR_DATA (TVR_DATA): the tests that need its data sets are skipped, each saying so" >&2
 fi
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+# lavapipe: a fixed thread count (unset, it takes one or two at random) and
+# a private runtime folder (else it prints a harmless error line).
+export LP_NUM_THREADS=${LP_NUM_THREADS:-2}
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    XDG_RUNTIME_DIR=$(mktemp -d)
+    export XDG_RUNTIME_DIR
+fi
 # Every skipped test appends one line here (tvr-testdata, tests-web, tests-slurm).
 TVR_SKIPPED=$(mktemp)
 export TVR_SKIPPED
