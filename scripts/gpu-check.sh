@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# The GPU renderer's device check: one table of frames per second on the
+# GPU backend against the CPU backend on the same machine, with the
+# difference of one frame, for the seed's CT head and two large synthetic
+# volumes at 512² and 1024².
+#
+#   scripts/gpu-check.sh [--quick] [--tvr PATH] [--data DIR]
+#
+# Runs where nothing can be installed: it uses a tvr binary built elsewhere
+# (--tvr, default target/release/tvr) and whatever Vulkan loader and driver
+# the machine or the caller provides (for a carried loader, unpack it and
+# set LD_LIBRARY_PATH / VK_DRIVER_FILES before calling). --data is the
+# folder holding seed_format/cthead (default $TVR_DATA, else ../shared/data;
+# the row is left out without it). --quick: small volumes and images, few
+# frames, the same code path (what the tests run on lavapipe). Needs
+# python3 (standard library only) to read the JSON and .npy files.
+set -uo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+quick=0
+tvr=$root/target/release/tvr
+data=${TVR_DATA:-$root/../shared/data}
+while [ $# -gt 0 ]; do
+    case $1 in
+        --quick) quick=1 ;;
+        --tvr) tvr=$2; shift ;;
+        --data) data=$2; shift ;;
+        *) echo "usage: gpu-check.sh [--quick] [--tvr PATH] [--data DIR]" >&2; exit 2 ;;
+    esac
+    shift
+done
+[ -x "$tvr" ] || { echo "gpu-check: no tvr binary at $tvr (build it: cargo build --release -p tvr)" >&2; exit 2; }
+command -v python3 >/dev/null || { echo "gpu-check: python3 is needed to read the results" >&2; exit 2; }
+export LP_NUM_THREADS=${LP_NUM_THREADS:-$(nproc)}
+[ -n "${XDG_RUNTIME_DIR:-}" ] || { XDG_RUNTIME_DIR=$(mktemp -d); export XDG_RUNTIME_DIR; }
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+# Cases: name|scene|slices ("" = the scene's)|sizes
+if [ "$quick" = 1 ]; then
+    gpu_frames=5 cpu_frames=2
+    cases=("synthetic 64x64x40|synthetic:64x64x40|96|96 128")
+    [ -f "$data/seed_format/cthead/cthead.cfg" ] && cases=("CT head (config)|$data/seed_format/cthead/cthead.cfg|64|96" "${cases[@]}")
+else
+    gpu_frames=50 cpu_frames=5
+    cases=("synthetic 416x416x247|synthetic:416x416x247|600|512 1024"
+           "synthetic 512x512x1877|synthetic:512x512x1877|2816|512 1024")
+    [ -f "$data/seed_format/cthead/cthead.cfg" ] && cases=("CT head (config)|$data/seed_format/cthead/cthead.cfg||512 1024" "${cases[@]}")
+fi
+
+json() { python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); print(d.get(sys.argv[2]) if not isinstance(d.get(sys.argv[2]), float) else "%.4g" % d[sys.argv[2]])' "$1" "$2"; }
+maxabs() {
+    python3 - "$1" "$2" <<'EOF'
+import array, struct, sys
+def load(p):
+    b = open(p, 'rb').read()
+    hl = struct.unpack('<H', b[8:10])[0]
+    a = array.array('f'); a.frombytes(b[10 + hl:]); return a
+a, b = load(sys.argv[1]), load(sys.argv[2])
+print("%.2e" % max(abs(x - y) for x, y in zip(a, b)))
+EOF
+}
+
+"$tvr" bench synthetic:16x16x16 --backend gpu --frames 1 --json --width 16 --height 16 >"$work/probe.json" 2>"$work/probe.err" ||
+    { echo "gpu-check: the GPU backend does not start: $(tail -1 "$work/probe.err")" >&2; exit 1; }
+adapter=$(python3 -c 'import json,sys; a=json.load(open(sys.argv[1]))["adapter"]; print("%s (%s; %s)" % (a["name"], a["device_type"], a["driver"]))' "$work/probe.json")
+echo "adapter: $adapter"
+echo "cpu: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ //') ($(nproc) threads)"
+printf '%-24s %-6s %-7s %10s %12s %12s %10s %10s %9s %9s\n' scene image slices "gpu fps" "gpu p1 ms" "gpu p2 ms" "ceiling" "cpu fps" "gpu/cpu" "max abs"
+fail=0
+for c in "${cases[@]}"; do
+    IFS='|' read -r name scene slices sizes <<<"$c"
+    sl=()
+    [ -n "$slices" ] && sl=(--slices "$slices")
+    for s in $sizes; do
+        common=("$scene" --width "$s" --height "$s" "${sl[@]}")
+        if ! "$tvr" bench "${common[@]}" --backend gpu --frames "$gpu_frames" --json >"$work/g.json" 2>"$work/err" ||
+           ! "$tvr" bench "${common[@]}" --backend cpu --frames "$cpu_frames" --json >"$work/c.json" 2>>"$work/err" ||
+           ! "$tvr" render "${common[@]}" --backend gpu -o "$work/g.npy" >/dev/null 2>>"$work/err" ||
+           ! "$tvr" render "${common[@]}" --backend cpu -o "$work/c.npy" >/dev/null 2>>"$work/err"; then
+            echo "gpu-check: $name at ${s}²: $(tail -1 "$work/err")" >&2
+            fail=1
+            continue
+        fi
+        gf=$(json "$work/g.json" fps) cf=$(json "$work/c.json" fps)
+        printf '%-24s %-6s %-7s %10s %12s %12s %10s %10s %9s %9s\n' "$name" "${s}²" "$(json "$work/g.json" slices)" \
+            "$gf" "$(json "$work/g.json" pass1_ms)" "$(json "$work/g.json" pass2_ms)" "n/a" "$cf" \
+            "$(python3 -c "print('%.1f' % ($gf / $cf))")" "$(maxabs "$work/g.npy" "$work/c.npy")"
+    done
+done
+echo "(fps: median of $gpu_frames orbit frames on the GPU, $cpu_frames on the CPU; pass times are wall-clock medians; ceiling: not measured on the GPU yet)"
+exit $fail
