@@ -6,8 +6,9 @@ use crate::AdapterSummary;
 use bytemuck::{Pod, Zeroable};
 use tvr_composite::{Framelet, Rgba};
 use tvr_error::{FileError, Result};
-use tvr_frame::screen::screen_rect;
+use tvr_frame::screen::{bounds_of, project, screen_rect, Bounds};
 use tvr_frame::{Held, Job, PassStats, RegionRenderer};
+use tvr_slicing::box_slice_polygon;
 
 /// How the densities are stored on the GPU. The shader interpolates from
 /// eight loads in f32, so every format is exact for the densities it holds.
@@ -44,15 +45,35 @@ struct FrameUniform {
     curve_count: [u32; 4],
 }
 
-/// `slicing.wgsl`'s `Slice`.
+/// `slicing.wgsl`'s `Block`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
-struct SliceUniform {
-    c_eye: f32,
-    c: f32,
-    k: u32,
-    pad: u32,
+struct BlockUniform {
+    c0: f32,
+    spacing: f32,
+    k0: u32,
+    count: u32,
+    updates: u32,
+    light_i0: u32,
+    light_j0: u32,
+    eye_x0: u32,
+    eye_y0: u32,
+    pad: [u32; 3],
 }
+
+/// One block of slices as the dispatches cover it: the uniform, and the
+/// texel and pixel counts of its bounds (`None`: nothing to draw).
+struct BlockPlan {
+    uniform: BlockUniform,
+    light: Option<(u32, u32)>,
+    eye: Option<(u32, u32)>,
+}
+
+/// Bytes of light-buffer ring a frame may hold: this many texels' worth
+/// decides the block length (at most [`MAX_BLOCK`] slices).
+const RING_BYTES: usize = 64 << 20;
+/// The longest block of slices one pair of dispatches draws.
+const MAX_BLOCK: usize = 32;
 
 /// The region's densities as the shaders read them.
 #[derive(Debug)]
@@ -74,7 +95,7 @@ pub struct GpuRenderer {
     light: wgpu::ComputePipeline,
     blur_x: wgpu::ComputePipeline,
     blur_y: wgpu::ComputePipeline,
-    /// Bytes between two slices' uniforms (the adapter's offset alignment).
+    /// Bytes between two blocks' uniforms (the adapter's offset alignment).
     slice_stride: u64,
     volume: Option<Volume>,
 }
@@ -89,6 +110,19 @@ fn storage(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
             min_binding_size: None,
         },
         count: None,
+    }
+}
+
+/// The smallest bounds holding both.
+fn hull(a: Option<Bounds>, b: Option<Bounds>) -> Option<Bounds> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Bounds {
+            x0: a.x0.min(b.x0),
+            x1: a.x1.max(b.x1),
+            y0: a.y0.min(b.y0),
+            y1: a.y1.max(b.y1),
+        }),
+        (a, b) => a.or(b),
     }
 }
 
@@ -148,6 +182,7 @@ impl GpuRenderer {
                 storage(5, false),
                 storage(6, false),
                 storage(7, true),
+                storage(8, false),
             ],
         });
         let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -159,7 +194,7 @@ impl GpuRenderer {
                     ty: wgpu::BufferBindingType::Uniform,
                     has_dynamic_offset: true,
                     min_binding_size: wgpu::BufferSize::new(
-                        std::mem::size_of::<SliceUniform>() as u64
+                        std::mem::size_of::<BlockUniform>() as u64
                     ),
                 },
                 count: None,
@@ -181,11 +216,14 @@ impl GpuRenderer {
             })
         };
         Ok(GpuRenderer {
-            eye: pipeline("eye_slice"),
-            light: pipeline("light_slice"),
+            eye: pipeline("eye_block"),
+            light: pipeline("light_block"),
             blur_x: pipeline("blur_x"),
             blur_y: pipeline("blur_y"),
-            slice_stride: u64::from(limits.min_uniform_buffer_offset_alignment).max(16),
+            slice_stride: {
+                let align = u64::from(limits.min_uniform_buffer_offset_alignment).max(16);
+                (std::mem::size_of::<BlockUniform>() as u64).div_ceil(align) * align
+            },
             max_3d: limits.max_texture_dimension_3d,
             device,
             queue,
@@ -387,20 +425,89 @@ impl GpuRenderer {
         let light_tmp = self.buffer("light_tmp", light_len, s);
         let counts_len = (nk * 4) as u64;
         let counts_buf = self.buffer("counts", counts_len, s | src | dst);
-        let mut slice_bytes = vec![0u8; nk * self.slice_stride as usize];
-        for k in slices.clone() {
-            let c = plan.plane(k);
-            let su = SliceUniform {
-                c_eye: (c - eye_h) as f32,
-                c: c as f32,
-                k: k as u32,
-                pad: 0,
-            };
-            let at = k * self.slice_stride as usize;
-            slice_bytes[at..at + std::mem::size_of::<SliceUniform>()]
-                .copy_from_slice(bytemuck::bytes_of(&su));
+        // Blocks of slices: one slice each with scattering (the blur
+        // couples texels slice by slice), else as many as the ring holds.
+        let block = if rad > 0 {
+            1
+        } else {
+            (RING_BYTES / (4 * res * res)).clamp(1, MAX_BLOCK)
+        };
+        // Pass 2's last update feeds none of its slices, and without k_d
+        // nothing reads the light buffer.
+        let update_end = if !eye {
+            slices.end
+        } else if shading.diffuse > 0.0 {
+            slices.end - 1
+        } else {
+            slices.start
+        };
+        let (blo, bhi) = region.world_box(plan.size);
+        let blocks: Vec<BlockPlan> = (slices.start..slices.end)
+            .step_by(block)
+            .map(|k0| {
+                let k1 = (k0 + block).min(slices.end);
+                let (mut lb, mut eb): (Option<Bounds>, Option<Bounds>) = (None, None);
+                for k in k0..k1 {
+                    let poly = box_slice_polygon(blo, bhi, plan.h, plan.plane(k));
+                    if poly.is_empty() {
+                        continue;
+                    }
+                    let l = bounds_of(poly.iter().map(|&p| plan.light.coords(p)), res, res);
+                    lb = hull(lb, l);
+                    if eye {
+                        let e = match project(plan, &poly) {
+                            Some(px) => bounds_of(px.into_iter(), cam.width, cam.height),
+                            None => Some(Bounds {
+                                x0: 0,
+                                x1: cam.width - 1,
+                                y0: 0,
+                                y1: cam.height - 1,
+                            }),
+                        };
+                        eb = hull(eb, e);
+                    }
+                }
+                // The eye bounds within the framelet, in its own pixels.
+                let eb = eb.and_then(|b| {
+                    let x0 = b.x0.max(rect.x);
+                    let x1 = b.x1.min(rect.x + rect.w - 1);
+                    let y0 = b.y0.max(rect.y);
+                    let y1 = b.y1.min(rect.y + rect.h - 1);
+                    (x0 <= x1 && y0 <= y1).then(|| Bounds {
+                        x0: x0 - rect.x,
+                        x1: x1 - rect.x,
+                        y0: y0 - rect.y,
+                        y1: y1 - rect.y,
+                    })
+                });
+                let lb0 = lb.map_or((0, 0), |b| (b.x0, b.y0));
+                let eb0 = eb.map_or((0, 0), |b| (b.x0, b.y0));
+                BlockPlan {
+                    uniform: BlockUniform {
+                        c0: plan.plane(k0) as f32,
+                        spacing: plan.spacing as f32,
+                        k0: k0 as u32,
+                        count: (k1 - k0) as u32,
+                        updates: update_end.clamp(k0, k1).saturating_sub(k0) as u32,
+                        light_i0: lb0.0 as u32,
+                        light_j0: lb0.1 as u32,
+                        eye_x0: eb0.0 as u32,
+                        eye_y0: eb0.1 as u32,
+                        pad: [0; 3],
+                    },
+                    light: lb.map(|b| ((b.x1 - b.x0 + 1) as u32, (b.y1 - b.y0 + 1) as u32)),
+                    eye: eb.map(|b| ((b.x1 - b.x0 + 1) as u32, (b.y1 - b.y0 + 1) as u32)),
+                }
+            })
+            .collect();
+        let stride = self.slice_stride as usize;
+        let mut block_bytes = vec![0u8; blocks.len().max(1) * stride];
+        for (n, b) in blocks.iter().enumerate() {
+            block_bytes[n * stride..n * stride + std::mem::size_of::<BlockUniform>()]
+                .copy_from_slice(bytemuck::bytes_of(&b.uniform));
         }
-        let slice_buf = self.init("slices", &slice_bytes, u);
+        let slice_buf = self.init("blocks", &block_bytes, u);
+        let ring = self.buffer("ring", (block * res * res * 4) as u64, s);
         let group0 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
             layout: &self.layout0,
@@ -416,6 +523,7 @@ impl GpuRenderer {
                 entry(5, &light_tmp),
                 entry(6, &counts_buf),
                 entry(7, &weights_buf),
+                entry(8, &ring),
             ],
         });
         let group1 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -426,7 +534,7 @@ impl GpuRenderer {
                 resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                     buffer: &slice_buf,
                     offset: 0,
-                    size: wgpu::BufferSize::new(std::mem::size_of::<SliceUniform>() as u64),
+                    size: wgpu::BufferSize::new(std::mem::size_of::<BlockUniform>() as u64),
                 }),
             }],
         });
@@ -443,25 +551,23 @@ impl GpuRenderer {
                 timestamp_writes: None,
             });
             pass.set_bind_group(0, &group0, &[]);
-            let eye_groups = (rect.w.div_ceil(8) as u32, rect.h.div_ceil(8) as u32);
-            let light_groups = res.div_ceil(16) as u32;
-            for k in slices.clone() {
-                pass.set_bind_group(1, &group1, &[(k as u64 * self.slice_stride) as u32]);
-                if eye {
+            let all_texels = res.div_ceil(16) as u32;
+            for (n, b) in blocks.iter().enumerate() {
+                // A block whose slices miss the region draws nothing and
+                // leaves the light as it is.
+                let Some((li, lj)) = b.light else { continue };
+                pass.set_bind_group(1, &group1, &[(n * stride) as u32]);
+                pass.set_pipeline(&self.light);
+                pass.dispatch_workgroups(li.div_ceil(16), lj.div_ceil(16), 1);
+                if let (true, Some((ex, ey))) = (eye, b.eye) {
                     pass.set_pipeline(&self.eye);
-                    pass.dispatch_workgroups(eye_groups.0, eye_groups.1, 1);
+                    pass.dispatch_workgroups(ex.div_ceil(8), ey.div_ceil(8), 1);
                 }
-                // Pass 2's last update feeds none of its slices, and
-                // without k_d nothing reads the light buffer.
-                if !eye || (shading.diffuse > 0.0 && k + 1 < slices.end) {
-                    pass.set_pipeline(&self.light);
-                    pass.dispatch_workgroups(light_groups, light_groups, 1);
-                    if rad > 0 {
-                        pass.set_pipeline(&self.blur_x);
-                        pass.dispatch_workgroups(light_groups, light_groups, 1);
-                        pass.set_pipeline(&self.blur_y);
-                        pass.dispatch_workgroups(light_groups, light_groups, 1);
-                    }
+                if rad > 0 && b.uniform.updates > 0 {
+                    pass.set_pipeline(&self.blur_x);
+                    pass.dispatch_workgroups(all_texels, all_texels, 1);
+                    pass.set_pipeline(&self.blur_y);
+                    pass.dispatch_workgroups(all_texels, all_texels, 1);
                 }
             }
         }

@@ -1,8 +1,13 @@
-// The half-angle slicing passes of one region, one dispatch per slice and
-// step (docs/design.md, "Optical model"): `eye_slice` draws slice k into
-// the eye buffer with the light buffer T_k, `light_slice` turns T_k into
-// T_{k+1} = T_k·(1 − α'_light), `blur_x`/`blur_y` apply forward
-// scattering. Positions are world space (p) and voxel index space
+// The half-angle slicing passes of one region by blocks of slices
+// (docs/design.md, "Optical model"). `light_block` walks each light texel
+// through the block's slices k0..k0+count: it keeps T_k in ring layer
+// k − k0, then T_{k+1} = T_k·(1 − α'_light) for the first `updates`
+// slices, and leaves T_{k0+count} in `light` for the next block.
+// `eye_block` then draws the block's slices into each pixel with those
+// T_k, in order. Without scattering a texel's transmittance depends only
+// on its own samples, so a block needs two dispatches; with scattering
+// blocks are one slice, and `blur_x`/`blur_y` run between them.
+// Positions are world space (p) and voxel index space
 // (v = u·n − ½ = p·scale + offset), all in f32.
 
 struct Frame {
@@ -45,12 +50,24 @@ struct Frame {
     curve_count: vec4<u32>,
 };
 
-struct Slice {
-    // c_k − eye·h for the eye, c_k for the light; the slice index.
-    c_eye: f32,
-    c: f32,
-    k: u32,
-    pad: u32,
+struct Block {
+    // c_{k0} and the slice spacing Δ: c_k = c0 − (k − k0)·Δ.
+    c0: f32,
+    spacing: f32,
+    // The first slice, the block's slice count, and how many of them
+    // update the light.
+    k0: u32,
+    count: u32,
+    updates: u32,
+    // The first texel (i, j) and the first framelet pixel (x, y) the
+    // dispatches cover (the block's bounds).
+    light_i0: u32,
+    light_j0: u32,
+    eye_x0: u32,
+    eye_y0: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 };
 
 @group(0) @binding(0) var<uniform> fr: Frame;
@@ -62,7 +79,9 @@ struct Slice {
 @group(0) @binding(5) var<storage, read_write> light_tmp: array<f32>;
 @group(0) @binding(6) var<storage, read_write> counts: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read> weights: array<f32>;
-@group(1) @binding(0) var<uniform> sl: Slice;
+// T_k of the block's slices, R² each.
+@group(0) @binding(8) var<storage, read_write> ring: array<f32>;
+@group(1) @binding(0) var<uniform> bl: Block;
 
 var<workgroup> wg_count: atomic<u32>;
 
@@ -135,8 +154,9 @@ fn corrected(a: f32, e: f32) -> f32 {
     return 1.0 - exp2(e * log2(1.0 - a));
 }
 
-// Bilinear light-buffer lookup at world p, indices clamped to [0, R − 1].
-fn lookup(p: vec3<f32>) -> f32 {
+// Bilinear lookup at world p of the light buffer at ring offset `base`,
+// indices clamped to [0, R − 1].
+fn lookup(p: vec3<f32>, base: u32) -> f32 {
     let a = fr.e_x.w;
     let res = u32(fr.e_y.w);
     let k = fr.e_y.w / (2.0 * a);
@@ -151,10 +171,10 @@ fn lookup(p: vec3<f32>) -> f32 {
     let i1 = u32(clamp(i32(s0) + 1, 0, hi));
     let j0 = u32(clamp(i32(t0), 0, hi));
     let j1 = u32(clamp(i32(t0) + 1, 0, hi));
-    return (1.0 - fs) * (1.0 - ft) * light[i0 + res * j0]
-        + fs * (1.0 - ft) * light[i1 + res * j0]
-        + (1.0 - fs) * ft * light[i0 + res * j1]
-        + fs * ft * light[i1 + res * j1];
+    return (1.0 - fs) * (1.0 - ft) * ring[base + i0 + res * j0]
+        + fs * (1.0 - ft) * ring[base + i1 + res * j0]
+        + (1.0 - fs) * ft * ring[base + i0 + res * j1]
+        + fs * ft * ring[base + i1 + res * j1];
 }
 
 fn add_count(lid: u32, n: u32) {
@@ -165,70 +185,90 @@ fn add_count(lid: u32, n: u32) {
     if lid == 0u {
         let total = atomicLoad(&wg_count);
         if total > 0u {
-            atomicAdd(&counts[sl.k], total);
+            atomicAdd(&counts[bl.k0], total);
         }
     }
 }
 
 @compute @workgroup_size(8, 8)
-fn eye_slice(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn eye_block(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     if lid == 0u {
         atomicStore(&wg_count, 0u);
     }
     workgroupBarrier();
     var sampled = 0u;
-    if gid.x < fr.rect.z && gid.y < fr.rect.w {
-        let x = f32(fr.rect.x + gid.x);
-        let y = f32(fr.rect.y + gid.y);
+    let lx = gid.x + bl.eye_x0;
+    let ly = gid.y + bl.eye_y0;
+    if lx < fr.rect.z && ly < fr.rect.w {
+        let x = f32(fr.rect.x + lx);
+        let y = f32(fr.rect.y + ly);
         let dir = normalize(fr.f.xyz + (x * fr.ray_ab.x + fr.ray_ab.y) * fr.r.xyz
             + (y * fr.ray_ab.z + fr.ray_ab.w) * fr.u.xyz);
         let dh = dot(dir, fr.h.xyz);
-        let t = sl.c_eye / dh;
-        if t > 0.0 {
+        let e = fr.shade.x / abs(dh);
+        let res = u32(fr.e_y.w);
+        let at = lx + fr.rect.z * ly;
+        var acc = eye_buf[at];
+        for (var b = 0u; b < bl.count; b++) {
+            let t = (bl.c0 - f32(b) * bl.spacing - fr.eye.w) / dh;
+            if t <= 0.0 {
+                continue; // behind the eye
+            }
             let p = fr.eye.xyz + t * dir;
             let v = p * fr.scale.xyz + fr.offset.xyz;
-            if owns(v) {
-                sampled = 1u;
-                let d = density(v);
-                let alpha = corrected(curve(3u, d), fr.shade.x / abs(dh));
-                if alpha > 0.0 {
-                    let tk = lookup(p);
-                    let w = alpha * (fr.shade.y + fr.shade.z * tk);
-                    let src = vec4<f32>(w * curve(0u, d), w * curve(1u, d), w * curve(2u, d), alpha);
-                    let at = gid.x + fr.rect.z * gid.y;
-                    let dst = eye_buf[at];
-                    if fr.shade.w > 0.5 {
-                        eye_buf[at] = dst + (1.0 - dst.w) * src; // dst over src
-                    } else {
-                        eye_buf[at] = src + (1.0 - alpha) * dst; // src over dst
-                    }
-                }
+            if !owns(v) {
+                continue;
+            }
+            sampled += 1u;
+            let d = density(v);
+            let alpha = corrected(curve(3u, d), e);
+            if alpha <= 0.0 {
+                continue;
+            }
+            let tk = lookup(p, b * res * res);
+            let w = alpha * (fr.shade.y + fr.shade.z * tk);
+            let src = vec4<f32>(w * curve(0u, d), w * curve(1u, d), w * curve(2u, d), alpha);
+            if fr.shade.w > 0.5 {
+                acc = acc + (1.0 - acc.w) * src; // acc over src
+            } else {
+                acc = src + (1.0 - alpha) * acc; // src over acc
             }
         }
+        eye_buf[at] = acc;
     }
     add_count(lid, sampled);
 }
 
 @compute @workgroup_size(16, 16)
-fn light_slice(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn light_block(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     if lid == 0u {
         atomicStore(&wg_count, 0u);
     }
     workgroupBarrier();
     var sampled = 0u;
     let res = u32(fr.e_y.w);
-    if gid.x < res && gid.y < res {
+    let i = gid.x + bl.light_i0;
+    let j = gid.y + bl.light_j0;
+    if i < res && j < res {
         let a = fr.e_x.w;
         let step = 2.0 * a / fr.e_y.w;
-        let q = (-a + (f32(gid.x) + 0.5) * step) * fr.e_x.xyz + (-a + (f32(gid.y) + 0.5) * step) * fr.e_y.xyz;
-        let p = q + fr.l.xyz * ((sl.c - dot(q, fr.h.xyz)) / fr.l.w);
-        let v = p * fr.scale.xyz + fr.offset.xyz;
-        if owns(v) {
-            sampled = 1u;
-            let alpha = corrected(curve(3u, density(v)), fr.misc.x);
-            let at = gid.x + res * gid.y;
-            light[at] = light[at] * (1.0 - alpha);
+        let q = (-a + (f32(i) + 0.5) * step) * fr.e_x.xyz + (-a + (f32(j) + 0.5) * step) * fr.e_y.xyz;
+        let qh = dot(q, fr.h.xyz);
+        let at = i + res * j;
+        var tr = light[at];
+        for (var b = 0u; b < bl.count; b++) {
+            ring[b * res * res + at] = tr;
+            if b < bl.updates {
+                let c = bl.c0 - f32(b) * bl.spacing;
+                let p = q + fr.l.xyz * ((c - qh) / fr.l.w);
+                let v = p * fr.scale.xyz + fr.offset.xyz;
+                if owns(v) {
+                    sampled += 1u;
+                    tr = tr * (1.0 - corrected(curve(3u, density(v)), fr.misc.x));
+                }
+            }
         }
+        light[at] = tr;
     }
     add_count(lid, sampled);
 }
