@@ -20,6 +20,8 @@ mod three_pass;
 pub use agree::{all_gather_f64, all_min_max, all_sum};
 pub use bricks::{balanced_ranges, brick_grid, cut, eye_order, light_order, Brick};
 pub use layout::{auto_decomposition, Layout, Split};
-pub use renderer::{Held, Job, PassStats, Region, RegionRenderer, Shading};
+pub use renderer::{
+    Held, Job, PassStats, Region, RegionRenderer, Shading, EYE_EPSILON, LIGHT_EPSILON,
+};
 pub use share::{prepare, RankData};
 pub use three_pass::{frame, render_frame, FrameStats};

@@ -115,6 +115,14 @@ pub struct Job<'a> {
     pub region: Region,
 }
 
+/// Early ray termination: a pixel stops once all it could still gain,
+/// `(1 − A)·(k_a + k_d)`, is below this (per channel; front to back only).
+pub const EYE_EPSILON: f64 = 4e-6;
+/// A light texel stops once its transmittance (times `k_d`) is below this
+/// (without scattering); what it could still lose changes a pixel by at
+/// most as much.
+pub const LIGHT_EPSILON: f64 = 4e-6;
+
 /// What a pass did, for the benchmark.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PassStats {

@@ -77,11 +77,8 @@ impl Options {
     };
 }
 
-/// A pixel stops once all it could still gain is below this (per channel).
-pub const EYE_EPSILON: f64 = 4e-6;
-/// A texel stops once its transmittance (times `k_d`) is below this; what
-/// it could still lose changes a pixel by at most as much.
-pub const LIGHT_EPSILON: f64 = 4e-6;
+// Where early termination stops, alike for every renderer.
+pub use tvr_frame::{EYE_EPSILON, LIGHT_EPSILON};
 
 // A pass's counters are the frame's own (samples, eye and light).
 pub use tvr_frame::PassStats;

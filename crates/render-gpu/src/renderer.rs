@@ -7,7 +7,7 @@ use bytemuck::{Pod, Zeroable};
 use tvr_composite::{Framelet, Rgba};
 use tvr_error::{FileError, Result};
 use tvr_frame::screen::{bounds_of, project, screen_rect, Bounds};
-use tvr_frame::{Held, Job, PassStats, RegionRenderer};
+use tvr_frame::{Held, Job, PassStats, RegionRenderer, EYE_EPSILON, LIGHT_EPSILON};
 use tvr_slicing::box_slice_polygon;
 
 /// How the densities are stored on the GPU. The shader interpolates from
@@ -43,6 +43,7 @@ struct FrameUniform {
     misc: [f32; 4],
     curve_start: [u32; 4],
     curve_count: [u32; 4],
+    bricks: [u32; 4],
 }
 
 /// `slicing.wgsl`'s `Block`.
@@ -75,10 +76,55 @@ const RING_BYTES: usize = 64 << 20;
 /// The longest block of slices one pair of dispatches draws.
 const MAX_BLOCK: usize = 32;
 
-/// The region's densities as the shaders read them.
+/// The region's densities as the shaders read them, and the density
+/// range of each brick of 8³ voxels (with the next voxel up on each axis,
+/// which a sample in the brick also reads), for empty-space skipping.
 #[derive(Debug)]
 struct Volume {
     view: wgpu::TextureView,
+    bricks: [usize; 3],
+    ranges: Vec<(f32, f32)>,
+}
+
+/// Voxels a side of a skipping brick.
+const BRICK: usize = 8;
+
+/// Each brick's density range, `x` fastest.
+fn brick_ranges(d: &tvr_volume::Densities) -> ([usize; 3], Vec<(f32, f32)>) {
+    let n = d.dims;
+    let nb = n.map(|v| v.div_ceil(BRICK));
+    let mut out = vec![(f32::INFINITY, f32::NEG_INFINITY); nb[0] * nb[1] * nb[2]];
+    for bz in 0..nb[2] {
+        for by in 0..nb[1] {
+            for bx in 0..nb[0] {
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                let span = |b: usize, a: usize| b * BRICK..(b * BRICK + BRICK + 1).min(n[a]);
+                for k in span(bz, 2) {
+                    for j in span(by, 1) {
+                        let row = n[0] * (j + n[1] * k);
+                        for &v in
+                            &d.data[row + bx * BRICK..row + (bx * BRICK + BRICK + 1).min(n[0])]
+                        {
+                            lo = lo.min(v);
+                            hi = hi.max(v);
+                        }
+                    }
+                }
+                out[bx + nb[0] * (by + nb[1] * bz)] = (lo, hi);
+            }
+        }
+    }
+    (nb, out)
+}
+
+/// Whether the curve is 0 over all of `[lo, hi]`: at both ends and at
+/// every point between (it is linear between points).
+fn transparent(c: &tvr_transfer::Curve, lo: f64, hi: f64) -> bool {
+    c.eval(lo) == 0.0
+        && c.eval(hi) == 0.0
+        && c.points()
+            .iter()
+            .all(|&(x, y)| x <= lo || x >= hi || y == 0.0)
 }
 
 /// The GPU half-angle renderer of one region.
@@ -183,6 +229,7 @@ impl GpuRenderer {
                 storage(6, false),
                 storage(7, true),
                 storage(8, false),
+                storage(9, true),
             ],
         });
         let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -401,15 +448,37 @@ impl GpuRenderer {
                 shading.diffuse as f32,
                 if plan.front_to_back { 1.0 } else { 0.0 },
             ],
+            // Early termination as the CPU's: light texels without
+            // scattering, pixels front to back.
             misc: [
                 (plan.spacing / l_dot_h / plan.voxel_spacing) as f32,
                 rad as f32,
-                0.0,
-                0.0,
+                if rad == 0 && shading.diffuse > 0.0 {
+                    (LIGHT_EPSILON / shading.diffuse.max(1.0)) as f32
+                } else {
+                    0.0
+                },
+                if plan.front_to_back {
+                    (EYE_EPSILON / (shading.ambient + shading.diffuse).max(1.0)) as f32
+                } else {
+                    0.0
+                },
             ],
             curve_start: start,
             curve_count: count,
+            bricks: [
+                volume.bricks[0] as u32,
+                volume.bricks[1] as u32,
+                volume.bricks[2] as u32,
+                1,
+            ],
         };
+        let alpha = &job.transfer.curves[3];
+        let empty_bricks: Vec<u32> = volume
+            .ranges
+            .iter()
+            .map(|&(lo, hi)| transparent(alpha, lo as f64, hi as f64) as u32)
+            .collect();
         let u = wgpu::BufferUsages::UNIFORM;
         let s = wgpu::BufferUsages::STORAGE;
         let src = wgpu::BufferUsages::COPY_SRC;
@@ -418,6 +487,7 @@ impl GpuRenderer {
         let frame_buf = self.init("frame", bytemuck::bytes_of(&frame), u);
         let points_buf = self.init("points", bytemuck::cast_slice(&points), s);
         let weights_buf = self.init("weights", bytemuck::cast_slice(&weights), s);
+        let empty_buf = self.init("empty", bytemuck::cast_slice(&empty_bricks), s);
         let eye_len = (rect.w * rect.h * 16) as u64;
         let eye_buf = self.buffer("eye", eye_len, s | src | dst);
         let light_len = (res * res * 4) as u64;
@@ -524,6 +594,7 @@ impl GpuRenderer {
                 entry(6, &counts_buf),
                 entry(7, &weights_buf),
                 entry(8, &ring),
+                entry(9, &empty_buf),
             ],
         });
         let group1 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -643,7 +714,12 @@ impl RegionRenderer for GpuRenderer {
             size,
         );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        self.volume = Some(Volume { view });
+        let (bricks, ranges) = brick_ranges(&held.densities);
+        self.volume = Some(Volume {
+            view,
+            bricks,
+            ranges,
+        });
         Ok(())
     }
 

@@ -42,12 +42,16 @@ struct Frame {
     // x: Δ/δ (opacity-correction numerator), y: k_a, z: k_d,
     // w: 1 front to back, 0 back to front.
     shade: vec4<f32>,
-    // x: light exponent Δ/(l·h)/δ, y: blur radius (texels), zw: unused.
+    // x: light exponent Δ/(l·h)/δ, y: blur radius (texels), z: a light
+    // texel stops below this transmittance (0: never), w: a pixel stops
+    // once 1 − A is below this (0: never; front to back only).
     misc: vec4<f32>,
     // Control points of the R, G, B, A curves in `points`: first index and
     // count of each.
     curve_start: vec4<u32>,
     curve_count: vec4<u32>,
+    // Bricks of 8³ held voxels per axis; w: 1 where `empty` is in use.
+    bricks: vec4<u32>,
 };
 
 struct Block {
@@ -81,6 +85,10 @@ struct Block {
 @group(0) @binding(7) var<storage, read> weights: array<f32>;
 // T_k of the block's slices, R² each.
 @group(0) @binding(8) var<storage, read_write> ring: array<f32>;
+// Per brick of 8³ held voxels (with the next voxel up on each axis): 1 if
+// every density in it has zero opacity, so its samples are skipped
+// exactly (as on the CPU).
+@group(0) @binding(9) var<storage, read> empty: array<u32>;
 @group(1) @binding(0) var<uniform> bl: Block;
 
 var<workgroup> wg_count: atomic<u32>;
@@ -93,6 +101,16 @@ fn owns(v: vec3<f32>) -> bool {
         }
     }
     return true;
+}
+
+// Whether the sample at voxel index v lies in a brick of zero opacity.
+fn skipped(v: vec3<f32>) -> bool {
+    if fr.bricks.w == 0u {
+        return false;
+    }
+    let last = fr.global.xyz - vec3<i32>(1);
+    let b = vec3<u32>(clamp(vec3<i32>(floor(v)), vec3<i32>(0), last) - fr.origin.xyz) / 8u;
+    return empty[b.x + fr.bricks.x * (b.y + fr.bricks.y * b.z)] != 0u;
 }
 
 // Trilinear, clamp-to-edge density at voxel index v (owned, so within
@@ -210,13 +228,16 @@ fn eye_block(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invoc
         let at = lx + fr.rect.z * ly;
         var acc = eye_buf[at];
         for (var b = 0u; b < bl.count; b++) {
+            if 1.0 - acc.w < fr.misc.w {
+                break; // early ray termination
+            }
             let t = (bl.c0 - f32(b) * bl.spacing - fr.eye.w) / dh;
             if t <= 0.0 {
                 continue; // behind the eye
             }
             let p = fr.eye.xyz + t * dir;
             let v = p * fr.scale.xyz + fr.offset.xyz;
-            if !owns(v) {
+            if !owns(v) || skipped(v) {
                 continue;
             }
             sampled += 1u;
@@ -258,11 +279,11 @@ fn light_block(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_inv
         var tr = light[at];
         for (var b = 0u; b < bl.count; b++) {
             ring[b * res * res + at] = tr;
-            if b < bl.updates {
+            if b < bl.updates && tr >= fr.misc.z {
                 let c = bl.c0 - f32(b) * bl.spacing;
                 let p = q + fr.l.xyz * ((c - qh) / fr.l.w);
                 let v = p * fr.scale.xyz + fr.offset.xyz;
-                if owns(v) {
+                if owns(v) && !skipped(v) {
                     sampled += 1u;
                     tr = tr * (1.0 - corrected(curve(3u, density(v)), fr.misc.x));
                 }

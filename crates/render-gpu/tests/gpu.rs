@@ -343,3 +343,75 @@ fn a_volume_too_big_for_the_adapter_is_one_clear_error() {
         h: 0,
     };
 }
+
+/// Empty-space skipping is exact and skips: on a volume that is empty but
+/// for a ball, under a curve of zero opacity below 0.3, the GPU picture is
+/// the CPU's and the GPU evaluates under half the samples the CPU's exact
+/// mode (no skipping) does.
+#[test]
+fn empty_space_skipping_is_exact_and_skips() {
+    let Some(mut gpu) = gpu() else { return };
+    let mut cpu = CpuRenderer::new(Options::default());
+    let mut exact = CpuRenderer::new(Options::EXACT);
+    let dims = [40, 36, 32];
+    let mut data = Vec::new();
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let c = |i: usize, n: usize| (i as f64 + 0.5) / n as f64 - 0.6;
+                let r =
+                    (c(i, dims[0]).powi(2) + c(j, dims[1]).powi(2) + c(k, dims[2]).powi(2)).sqrt();
+                data.push((1.0 - 5.0 * r).max(0.0) as f32);
+            }
+        }
+    }
+    let vol = Densities { dims, data };
+    let tf = TransferFunction {
+        curves: [
+            Curve::constant(1.0),
+            Curve::constant(0.8),
+            Curve::constant(0.6),
+            Curve::new(vec![(0.3, 0.0), (1.0, 0.9)]).unwrap(),
+        ],
+    };
+    let camera = Camera {
+        azimuth: 30.0,
+        elevation: 20.0,
+        width: 48,
+        height: 40,
+        ..Default::default()
+    };
+    let light = Light::default();
+    let plan = Plan::new(
+        &camera,
+        light.world_dir(&camera),
+        [1.0, 0.9, 0.8],
+        dims,
+        60,
+        48,
+    );
+    let held = held_of(&vol, None);
+    let job = Job {
+        held: &held,
+        plan: &plan,
+        transfer: &tf,
+        shading: Shading::from(&light),
+        region: Region::whole(),
+    };
+    let ones = vec![1.0f32; plan.light.res * plan.light.res];
+    let (g, c, sg, _) = both(&mut gpu, &mut cpu, &job, &ones);
+    let (max, mean) = diff(&g, &c);
+    assert!(
+        c.pixels.iter().filter(|p| p[3] > 0.05).count() > 20,
+        "nothing drawn"
+    );
+    assert!(max <= 1e-3 && mean <= 1e-5, "max {max:e} mean {mean:e}");
+    exact.prepare(&held).unwrap();
+    let (_, se) = exact.framelet(&job, &ones);
+    eprintln!("samples: GPU {sg}, CPU without skipping {}", se.samples);
+    assert!(
+        2 * sg < se.samples,
+        "GPU {sg} samples vs {} unskipped",
+        se.samples
+    );
+}
