@@ -136,6 +136,8 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     for (const w of ['fps', 'slices', 'rank', 'render', 'composite', 'encode']) {
       assert(s.includes(w), `#status "${s}" lacks ${w}`);
     }
+    // The backend (auto: the CPU here, lavapipe being software; gpu: the adapter).
+    assert(/\b(cpu|gpu: .+)\b/.test(s), `#status "${s}" does not name the backend`);
     assert(/\b128 slices\b/.test(s), `#status "${s}" does not show nucleon's 128 slices`);
     const ranks = Number(process.env.TVR_RANKS || 1);
     const want = ranks === 1 ? '1 rank ' : `${ranks} ranks`;

@@ -218,6 +218,8 @@ pub struct Info {
     pub height: usize,
     /// The curve files `P` writes (names only).
     pub curve_files: Vec<String>,
+    /// The renderer: `cpu`, or `gpu: <adapter> (<type>)`.
+    pub backend: String,
 }
 
 /// A message to the page.

@@ -188,7 +188,8 @@
     statusEl.textContent =
       `${fps().toFixed(1)} fps · ${h.slices} slices · ${ranks} · ` +
       `render ${h.render_ms.toFixed(1)} ms / composite ${h.composite_ms.toFixed(1)} ms / ` +
-      `encode ${h.encode_ms.toFixed(1)} ms · ${h.quality} ${h.width}×${h.height}`;
+      `encode ${h.encode_ms.toFixed(1)} ms · ${h.quality} ${h.width}×${h.height} · ` +
+      `${tvr.info.backend}`;
   }
   setInterval(updateStatus, 500);
 

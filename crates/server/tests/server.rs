@@ -84,6 +84,7 @@ fn start(name: &str, delay_ms: u64) -> (Arc<Server>, Arc<Mutex<Vec<Request>>>, P
             width: 64,
             height: 32,
             curve_files: vec![],
+            backend: "cpu".into(),
         },
         view: view(),
         curves: curves(0.5),

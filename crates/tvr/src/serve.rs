@@ -76,6 +76,7 @@ pub fn run(
         width: scene.camera.width,
         height: scene.camera.height,
         curve_files: tvr_server::file_names(store.paths()),
+        backend: renderer.describe(),
     };
     let config = Config {
         bind,
