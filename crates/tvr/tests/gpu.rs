@@ -169,3 +169,39 @@ fn gpu_frames_of_the_seed_configs_equal_the_cpu_ones() {
         );
     }
 }
+
+/// The device check's quick mode runs to the end here and prints its
+/// table: the adapter line, the header and a row per case with a GPU/CPU
+/// difference within the bound.
+#[test]
+fn the_gpu_check_script_runs_to_the_end_in_quick_mode() {
+    if !have_gpu() {
+        return;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/gpu-check.sh");
+    let o = Command::new("bash")
+        .arg(&script)
+        .args(["--quick", "--tvr", tvr()])
+        .env("LP_NUM_THREADS", "2")
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        out.lines().next().unwrap_or("").starts_with("adapter: "),
+        "{out}"
+    );
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("synthetic") || l.starts_with("CT head"))
+        .collect();
+    assert!(rows.len() >= 2, "{out}");
+    for r in rows {
+        let max_abs: f64 = r.split_whitespace().last().unwrap().parse().unwrap();
+        assert!(max_abs <= 1e-3, "{r}");
+    }
+}
