@@ -10,12 +10,84 @@ use tvr_frame::screen::{bounds_of, project, screen_rect, Bounds};
 use tvr_frame::{Held, Job, PassStats, RegionRenderer, EYE_EPSILON, LIGHT_EPSILON};
 use tvr_slicing::box_slice_polygon;
 
-/// How the densities are stored on the GPU. The shader interpolates from
-/// eight loads in f32, so every format is exact for the densities it holds.
+/// How the densities are stored on the GPU: the narrowest format that
+/// holds every density exactly (the shader interpolates from eight loads
+/// in f32, so no format costs precision).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VolumeFormat {
+    /// `R8Uint` numerators `q` of `d = q/levels`, `levels ≤ 255` (8-bit data).
+    R8Uint,
+    /// `R16Uint` numerators, `levels ≤ 65535` (16-bit and 12-bit data).
+    R16Uint,
     /// `R32Float`: any densities.
     R32Float,
+}
+
+impl VolumeFormat {
+    /// The shader's declaration of the volume and its read of one voxel.
+    fn wgsl(self) -> (&'static str, &'static str) {
+        match self {
+            VolumeFormat::R32Float => (
+                "@group(0) @binding(1) var volume: texture_3d<f32>;",
+                "textureLoad(volume, i, 0).r",
+            ),
+            _ => (
+                "@group(0) @binding(1) var volume: texture_3d<u32>;",
+                "f32(textureLoad(volume, i, 0).r) * fr.levels.x",
+            ),
+        }
+    }
+
+    fn texture(self) -> wgpu::TextureFormat {
+        match self {
+            VolumeFormat::R8Uint => wgpu::TextureFormat::R8Uint,
+            VolumeFormat::R16Uint => wgpu::TextureFormat::R16Uint,
+            VolumeFormat::R32Float => wgpu::TextureFormat::R32Float,
+        }
+    }
+
+    fn sample_type(self) -> wgpu::TextureSampleType {
+        match self {
+            VolumeFormat::R32Float => wgpu::TextureSampleType::Float { filterable: false },
+            _ => wgpu::TextureSampleType::Uint,
+        }
+    }
+
+    /// The texture's bytes for `data`: numerators of `levels` or floats.
+    fn bytes(self, data: &[f32], levels: f64) -> Vec<u8> {
+        let q = |d: f32| (d as f64 * levels).round();
+        match self {
+            VolumeFormat::R8Uint => data.iter().map(|&d| q(d) as u8).collect(),
+            VolumeFormat::R16Uint => data
+                .iter()
+                .flat_map(|&d| (q(d) as u16).to_le_bytes())
+                .collect(),
+            VolumeFormat::R32Float => bytemuck::cast_slice(data).to_vec(),
+        }
+    }
+
+    /// The narrowest format holding every density of `data` exactly, with
+    /// the numerator scale: integer data over an integer range have
+    /// densities `q/levels` with `levels = hi − lo`.
+    fn of(data: &[f32], range: (f64, f64)) -> (VolumeFormat, f64) {
+        let levels = range.1 - range.0;
+        let exact = |max: f64| {
+            levels >= 1.0
+                && levels <= max
+                && levels.fract() == 0.0
+                && data.iter().all(|&d| {
+                    let q = (d as f64 * levels).round();
+                    ((q * (1.0 / levels)) as f32) == d
+                })
+        };
+        if exact(255.0) {
+            (VolumeFormat::R8Uint, levels)
+        } else if exact(65535.0) {
+            (VolumeFormat::R16Uint, levels)
+        } else {
+            (VolumeFormat::R32Float, 1.0)
+        }
+    }
 }
 
 /// The per-frame constants of `slicing.wgsl`'s `Frame` (same layout).
@@ -44,6 +116,7 @@ struct FrameUniform {
     curve_start: [u32; 4],
     curve_count: [u32; 4],
     bricks: [u32; 4],
+    levels: [f32; 4],
 }
 
 /// `slicing.wgsl`'s `Block`.
@@ -76,12 +149,25 @@ const RING_BYTES: usize = 64 << 20;
 /// The longest block of slices one pair of dispatches draws.
 const MAX_BLOCK: usize = 32;
 
+/// The passes' pipelines for one volume format.
+#[derive(Debug)]
+struct Pipelines {
+    layout0: wgpu::BindGroupLayout,
+    eye: wgpu::ComputePipeline,
+    light: wgpu::ComputePipeline,
+    blur_x: wgpu::ComputePipeline,
+    blur_y: wgpu::ComputePipeline,
+}
+
 /// The region's densities as the shaders read them, and the density
 /// range of each brick of 8³ voxels (with the next voxel up on each axis,
 /// which a sample in the brick also reads), for empty-space skipping.
 #[derive(Debug)]
 struct Volume {
     view: wgpu::TextureView,
+    format: VolumeFormat,
+    levels: f64,
+    pipelines: std::sync::Arc<Pipelines>,
     bricks: [usize; 3],
     ranges: Vec<(f32, f32)>,
 }
@@ -135,12 +221,10 @@ pub struct GpuRenderer {
     summary: AdapterSummary,
     /// The largest 3D texture side the adapter takes (lowered by tests).
     max_3d: u32,
-    layout0: wgpu::BindGroupLayout,
     layout1: wgpu::BindGroupLayout,
-    eye: wgpu::ComputePipeline,
-    light: wgpu::ComputePipeline,
-    blur_x: wgpu::ComputePipeline,
-    blur_y: wgpu::ComputePipeline,
+    /// The passes' pipelines for each volume format, made when a volume
+    /// first needs them.
+    pipelines: std::sync::Mutex<Vec<(VolumeFormat, std::sync::Arc<Pipelines>)>>,
     /// Bytes between two blocks' uniforms (the adapter's offset alignment).
     slice_stride: u64,
     volume: Option<Volume>,
@@ -195,9 +279,50 @@ impl GpuRenderer {
             ..Default::default()
         }))
         .map_err(|e| FileError::usage(format!("{}: could not open the GPU: {e}", summary.name)))?;
+        let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("block"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(
+                        std::mem::size_of::<BlockUniform>() as u64
+                    ),
+                },
+                count: None,
+            }],
+        });
+        Ok(GpuRenderer {
+            slice_stride: {
+                let align = u64::from(limits.min_uniform_buffer_offset_alignment).max(16);
+                (std::mem::size_of::<BlockUniform>() as u64).div_ceil(align) * align
+            },
+            max_3d: limits.max_texture_dimension_3d,
+            device,
+            queue,
+            summary,
+            layout1,
+            pipelines: std::sync::Mutex::new(Vec::new()),
+            volume: None,
+        })
+    }
+
+    /// The passes' pipelines for volumes of `format`, made once.
+    fn pipelines(&self, format: VolumeFormat) -> std::sync::Arc<Pipelines> {
+        let mut made = self.pipelines.lock().expect("the pipelines' lock");
+        if let Some((_, p)) = made.iter().find(|(f, _)| *f == format) {
+            return p.clone();
+        }
+        let (decl, load) = format.wgsl();
+        let source = include_str!("slicing.wgsl")
+            .replace("VOLUME_DECL", decl)
+            .replace("VOLUME_LOAD", load);
+        let device = &self.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("slicing.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("slicing.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
         });
         let layout0 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("frame"),
@@ -216,7 +341,7 @@ impl GpuRenderer {
                     binding: 1,
                     visibility: wgpu::ShaderStages::COMPUTE,
                     ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        sample_type: format.sample_type(),
                         view_dimension: wgpu::TextureViewDimension::D3,
                         multisampled: false,
                     },
@@ -232,24 +357,9 @@ impl GpuRenderer {
                 storage(9, true),
             ],
         });
-        let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("slice"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: wgpu::BufferSize::new(
-                        std::mem::size_of::<BlockUniform>() as u64
-                    ),
-                },
-                count: None,
-            }],
-        });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("slicing"),
-            bind_group_layouts: &[Some(&layout0), Some(&layout1)],
+            bind_group_layouts: &[Some(&layout0), Some(&self.layout1)],
             immediate_size: 0,
         });
         let pipeline = |entry: &str| {
@@ -262,23 +372,15 @@ impl GpuRenderer {
                 cache: None,
             })
         };
-        Ok(GpuRenderer {
+        let p = std::sync::Arc::new(Pipelines {
             eye: pipeline("eye_block"),
             light: pipeline("light_block"),
             blur_x: pipeline("blur_x"),
             blur_y: pipeline("blur_y"),
-            slice_stride: {
-                let align = u64::from(limits.min_uniform_buffer_offset_alignment).max(16);
-                (std::mem::size_of::<BlockUniform>() as u64).div_ceil(align) * align
-            },
-            max_3d: limits.max_texture_dimension_3d,
-            device,
-            queue,
-            summary,
             layout0,
-            layout1,
-            volume: None,
-        })
+        });
+        made.push((format, p.clone()));
+        p
     }
 
     /// The adapter this renderer runs on.
@@ -286,9 +388,9 @@ impl GpuRenderer {
         &self.summary
     }
 
-    /// The format the densities are stored in.
-    pub fn volume_format(&self) -> VolumeFormat {
-        VolumeFormat::R32Float
+    /// The format the prepared densities are stored in.
+    pub fn volume_format(&self) -> Option<VolumeFormat> {
+        self.volume.as_ref().map(|v| v.format)
     }
 
     /// Lowers the largest 3D texture side this renderer takes, so a test
@@ -472,6 +574,7 @@ impl GpuRenderer {
                 volume.bricks[2] as u32,
                 1,
             ],
+            levels: [(1.0 / volume.levels) as f32, 0.0, 0.0, 0.0],
         };
         let alpha = &job.transfer.curves[3];
         let empty_bricks: Vec<u32> = volume
@@ -580,7 +683,7 @@ impl GpuRenderer {
         let ring = self.buffer("ring", (block * res * res * 4) as u64, s);
         let group0 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
-            layout: &self.layout0,
+            layout: &volume.pipelines.layout0,
             entries: &[
                 entry(0, &frame_buf),
                 wgpu::BindGroupEntry {
@@ -628,16 +731,16 @@ impl GpuRenderer {
                 // leaves the light as it is.
                 let Some((li, lj)) = b.light else { continue };
                 pass.set_bind_group(1, &group1, &[(n * stride) as u32]);
-                pass.set_pipeline(&self.light);
+                pass.set_pipeline(&volume.pipelines.light);
                 pass.dispatch_workgroups(li.div_ceil(16), lj.div_ceil(16), 1);
                 if let (true, Some((ex, ey))) = (eye, b.eye) {
-                    pass.set_pipeline(&self.eye);
+                    pass.set_pipeline(&volume.pipelines.eye);
                     pass.dispatch_workgroups(ex.div_ceil(8), ey.div_ceil(8), 1);
                 }
                 if rad > 0 && b.uniform.updates > 0 {
-                    pass.set_pipeline(&self.blur_x);
+                    pass.set_pipeline(&volume.pipelines.blur_x);
                     pass.dispatch_workgroups(all_texels, all_texels, 1);
-                    pass.set_pipeline(&self.blur_y);
+                    pass.set_pipeline(&volume.pipelines.blur_y);
                     pass.dispatch_workgroups(all_texels, all_texels, 1);
                 }
             }
@@ -682,6 +785,9 @@ impl RegionRenderer for GpuRenderer {
                 ["x", "y", "z"][a], dims[a]
             )));
         }
+        let (format, levels) = VolumeFormat::of(&held.densities.data, held.range);
+        let bytes = format.bytes(&held.densities.data, levels);
+        let texel = bytes.len() / held.densities.data.len().max(1);
         let size = wgpu::Extent3d {
             width: dims[0] as u32,
             height: dims[1] as u32,
@@ -693,7 +799,7 @@ impl RegionRenderer for GpuRenderer {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D3,
-            format: wgpu::TextureFormat::R32Float,
+            format: format.texture(),
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
             texture_binding_view_dimension: None,
@@ -705,10 +811,10 @@ impl RegionRenderer for GpuRenderer {
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
             },
-            bytemuck::cast_slice(&held.densities.data),
+            &bytes,
             wgpu::TexelCopyBufferLayout {
                 offset: 0,
-                bytes_per_row: Some(4 * dims[0] as u32),
+                bytes_per_row: Some((texel * dims[0]) as u32),
                 rows_per_image: Some(dims[1] as u32),
             },
             size,
@@ -717,6 +823,9 @@ impl RegionRenderer for GpuRenderer {
         let (bricks, ranges) = brick_ranges(&held.densities);
         self.volume = Some(Volume {
             view,
+            format,
+            levels,
+            pipelines: self.pipelines(format),
             bricks,
             ranges,
         });

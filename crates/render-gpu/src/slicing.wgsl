@@ -52,6 +52,8 @@ struct Frame {
     curve_count: vec4<u32>,
     // Bricks of 8³ held voxels per axis; w: 1 where `empty` is in use.
     bricks: vec4<u32>,
+    // x: the density of numerator 1 (1/levels) for integer formats.
+    levels: vec4<f32>,
 };
 
 struct Block {
@@ -75,7 +77,9 @@ struct Block {
 };
 
 @group(0) @binding(0) var<uniform> fr: Frame;
-@group(0) @binding(1) var volume: texture_3d<f32>;
+// The densities: `voxel` (below) reads one, from a float texture or from
+// integer numerators (VOLUME_DECL and VOLUME_LOAD are filled in per format).
+VOLUME_DECL
 // x, y, slope to the next point, 0.
 @group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> eye_buf: array<vec4<f32>>;
@@ -113,6 +117,11 @@ fn skipped(v: vec3<f32>) -> bool {
     return empty[b.x + fr.bricks.x * (b.y + fr.bricks.y * b.z)] != 0u;
 }
 
+// The density of held voxel i.
+fn voxel(i: vec3<i32>) -> f32 {
+    return VOLUME_LOAD;
+}
+
 // Trilinear, clamp-to-edge density at voxel index v (owned, so within
 // [−½, n − ½]), from eight loads of the held voxels.
 fn density(v: vec3<f32>) -> f32 {
@@ -122,14 +131,14 @@ fn density(v: vec3<f32>) -> f32 {
     let last = fr.global.xyz - vec3<i32>(1);
     let i0 = clamp(i, vec3<i32>(0), last) - fr.origin.xyz;
     let i1 = clamp(i + vec3<i32>(1), vec3<i32>(0), last) - fr.origin.xyz;
-    let c000 = textureLoad(volume, vec3<i32>(i0.x, i0.y, i0.z), 0).r;
-    let c100 = textureLoad(volume, vec3<i32>(i1.x, i0.y, i0.z), 0).r;
-    let c010 = textureLoad(volume, vec3<i32>(i0.x, i1.y, i0.z), 0).r;
-    let c110 = textureLoad(volume, vec3<i32>(i1.x, i1.y, i0.z), 0).r;
-    let c001 = textureLoad(volume, vec3<i32>(i0.x, i0.y, i1.z), 0).r;
-    let c101 = textureLoad(volume, vec3<i32>(i1.x, i0.y, i1.z), 0).r;
-    let c011 = textureLoad(volume, vec3<i32>(i0.x, i1.y, i1.z), 0).r;
-    let c111 = textureLoad(volume, vec3<i32>(i1.x, i1.y, i1.z), 0).r;
+    let c000 = voxel(vec3<i32>(i0.x, i0.y, i0.z));
+    let c100 = voxel(vec3<i32>(i1.x, i0.y, i0.z));
+    let c010 = voxel(vec3<i32>(i0.x, i1.y, i0.z));
+    let c110 = voxel(vec3<i32>(i1.x, i1.y, i0.z));
+    let c001 = voxel(vec3<i32>(i0.x, i0.y, i1.z));
+    let c101 = voxel(vec3<i32>(i1.x, i0.y, i1.z));
+    let c011 = voxel(vec3<i32>(i0.x, i1.y, i1.z));
+    let c111 = voxel(vec3<i32>(i1.x, i1.y, i1.z));
     let c00 = mix(c000, c100, f.x);
     let c10 = mix(c010, c110, f.x);
     let c01 = mix(c001, c101, f.x);

@@ -13,7 +13,7 @@
 use tvr_composite::{Image, Rect};
 use tvr_frame::{Held, Job, Layout, Region, RegionRenderer, Shading};
 use tvr_render_cpu::{CpuRenderer, Options};
-use tvr_render_gpu::{open, GpuRenderer, Want};
+use tvr_render_gpu::{open, GpuRenderer, VolumeFormat, Want};
 use tvr_scene::{Camera, DVec3, Decomposition, Light, LightDir};
 use tvr_slicing::Plan;
 use tvr_transfer::{Curve, TransferFunction};
@@ -196,6 +196,13 @@ fn gpu_frames_equal_the_cpu_production_frames_on_random_scenes() {
         };
         let ones = vec![1.0f32; plan.light.res * plan.light.res];
         let (g, c, sg, sc) = both(&mut gpu, &mut cpu, &job, &ones);
+        // The narrowest exact texture: 8-bit numerators, 16-bit, floats.
+        let want = [
+            VolumeFormat::R8Uint,
+            VolumeFormat::R16Uint,
+            VolumeFormat::R32Float,
+        ][case % 3];
+        assert_eq!(gpu.volume_format(), Some(want), "case {case}");
         let (max, mean) = diff(&g, &c);
         assert!(
             c.pixels.iter().any(|p| p[3] > 0.01),
