@@ -47,7 +47,16 @@ else
     [ -f "$data/seed_format/cthead/cthead.cfg" ] && cases=("CT head (config)|$data/seed_format/cthead/cthead.cfg||512 1024" "${cases[@]}")
 fi
 
-json() { python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); print(d.get(sys.argv[2]) if not isinstance(d.get(sys.argv[2]), float) else "%.4g" % d[sys.argv[2]])' "$1" "$2"; }
+# json FILE KEY[.KEY]: a value of tvr bench --json ("-" where absent).
+json() {
+    python3 - "$1" "$2" <<'PY'
+import json, sys
+v = json.load(open(sys.argv[1]))
+for k in sys.argv[2].split('.'):
+    v = v.get(k) if isinstance(v, dict) else None
+print('-' if v is None else ('%.4g' % v if isinstance(v, float) else v))
+PY
+}
 maxabs() {
     python3 - "$1" "$2" <<'EOF'
 import array, struct, sys
@@ -83,9 +92,9 @@ for c in "${cases[@]}"; do
         fi
         gf=$(json "$work/g.json" fps) cf=$(json "$work/c.json" fps)
         printf '%-24s %-6s %-7s %10s %12s %12s %10s %10s %9s %9s\n' "$name" "${s}²" "$(json "$work/g.json" slices)" \
-            "$gf" "$(json "$work/g.json" pass1_ms)" "$(json "$work/g.json" pass2_ms)" "n/a" "$cf" \
+            "$gf" "$(json "$work/g.json" gpu_ms.pass1)" "$(json "$work/g.json" gpu_ms.pass2)" "n/a" "$cf" \
             "$(python3 -c "print('%.1f' % ($gf / $cf))")" "$(maxabs "$work/g.npy" "$work/c.npy")"
     done
 done
-echo "(fps: median of $gpu_frames orbit frames on the GPU, $cpu_frames on the CPU; pass times are wall-clock medians; ceiling: not measured on the GPU yet)"
+echo "(fps: median of $gpu_frames orbit frames on the GPU, $cpu_frames on the CPU; gpu p1/p2 ms: median GPU time of each pass from timestamp queries, "-" where none (one rank has no pass 1); ceiling: not measured on the GPU yet)"
 exit $fail

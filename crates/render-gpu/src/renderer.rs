@@ -225,6 +225,10 @@ pub struct GpuRenderer {
     /// The passes' pipelines for each volume format, made when a volume
     /// first needs them.
     pipelines: std::sync::Mutex<Vec<(VolumeFormat, std::sync::Arc<Pipelines>)>>,
+    /// Whether the device writes timestamps.
+    timestamps: bool,
+    /// GPU milliseconds of the last pass 1 and pass 2 (with timestamps).
+    gpu_ms: std::sync::Mutex<[Option<f64>; 2]>,
     /// Bytes between two blocks' uniforms (the adapter's offset alignment).
     slice_stride: u64,
     volume: Option<Volume>,
@@ -272,9 +276,11 @@ impl GpuRenderer {
     /// and the passes' pipelines.
     pub(crate) fn on(adapter: wgpu::Adapter, summary: AdapterSummary) -> Result<GpuRenderer> {
         let limits = adapter.limits();
+        // Timestamps where the adapter has them, for the passes' GPU times.
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("tvr"),
-            required_features: wgpu::Features::empty(),
+            required_features: features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -305,6 +311,8 @@ impl GpuRenderer {
             summary,
             layout1,
             pipelines: std::sync::Mutex::new(Vec::new()),
+            timestamps: features.contains(wgpu::Features::TIMESTAMP_QUERY),
+            gpu_ms: std::sync::Mutex::new([None; 2]),
             volume: None,
         })
     }
@@ -386,6 +394,12 @@ impl GpuRenderer {
     /// The adapter this renderer runs on.
     pub fn adapter(&self) -> &AdapterSummary {
         &self.summary
+    }
+
+    /// The GPU time of the last pass 1 and pass 2 in milliseconds (from
+    /// timestamp queries, where the adapter has them), and forgets them.
+    pub fn take_gpu_ms(&self) -> [Option<f64>; 2] {
+        std::mem::take(&mut *self.gpu_ms.lock().expect("the timings' lock"))
     }
 
     /// The format the prepared densities are stored in.
@@ -719,10 +733,21 @@ impl GpuRenderer {
             });
         enc.clear_buffer(&eye_buf, 0, None);
         enc.clear_buffer(&counts_buf, 0, None);
+        let queries = self.timestamps.then(|| {
+            self.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("pass"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            })
+        });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("slices"),
-                timestamp_writes: None,
+                timestamp_writes: queries.as_ref().map(|q| wgpu::ComputePassTimestampWrites {
+                    query_set: q,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
             });
             pass.set_bind_group(0, &group0, &[]);
             let all_texels = res.div_ceil(16) as u32;
@@ -755,7 +780,21 @@ impl GpuRenderer {
             enc.copy_buffer_to_buffer(&light_buf, 0, &light_back, 0, light_len);
         }
         enc.copy_buffer_to_buffer(&counts_buf, 0, &counts_back, 0, counts_len);
+        let stamps_back = queries.as_ref().map(|q| {
+            let resolved = self.buffer("stamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | src);
+            let back = self.buffer("stamps_back", 16, mr);
+            enc.resolve_query_set(q, 0..2, &resolved, 0);
+            enc.copy_buffer_to_buffer(&resolved, 0, &back, 0, 16);
+            back
+        });
         self.queue.submit([enc.finish()]);
+        if let Some(back) = &stamps_back {
+            let t: Vec<u64> = bytemuck::pod_collect_to_vec(&self.read(back, 16));
+            let ms = t[1].saturating_sub(t[0]) as f64
+                * f64::from(self.queue.get_timestamp_period())
+                * 1e-6;
+            self.gpu_ms.lock().expect("the timings' lock")[eye as usize] = Some(ms);
+        }
         let samples: u64 =
             bytemuck::pod_collect_to_vec::<u8, u32>(&self.read(&counts_back, counts_len))
                 .iter()

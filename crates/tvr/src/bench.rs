@@ -58,6 +58,8 @@ pub fn run(
     let mut mine: Vec<f64> = Vec::with_capacity(frames * 6);
     let bar = start::progress(if root { frames } else { 0 }, "bench");
     let mut s = scene.clone();
+    // Rank 0's GPU pass times (timestamp queries), where it has them.
+    let mut gpu_ms: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for i in 0..frames {
         s.camera.azimuth = scene.camera.azimuth + 360.0 * i as f64 / frames as f64;
         let t = Instant::now();
@@ -71,6 +73,11 @@ pub fn run(
             st.bytes_sent as f64,
             st.samples as f64,
         ]);
+        if let Some(g) = renderer.gpu() {
+            for (v, t) in gpu_ms.iter_mut().zip(g.take_gpu_ms()) {
+                v.extend(t);
+            }
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -162,6 +169,13 @@ pub fn run(
             "kernels": kernels,
             "cpu": cpu,
             "backend": renderer.name(),
+            "gpu_ms": (!gpu_ms[1].is_empty()).then(|| {
+                let [mut a, mut b] = gpu_ms.clone();
+                serde_json::json!({
+                    "pass1": if a.is_empty() { None } else { Some(median(&mut a)) },
+                    "pass2": median(&mut b),
+                })
+            }),
             "adapter": renderer.gpu().map(|g| {
                 let a = g.adapter();
                 serde_json::json!({"name": a.name, "driver": a.driver, "device_type": a.device_type})
