@@ -82,7 +82,7 @@ for c in "${cases[@]}"; do
     [ -n "$slices" ] && sl=(--slices "$slices")
     for s in $sizes; do
         common=("$scene" --width "$s" --height "$s" "${sl[@]}")
-        if ! "$tvr" bench "${common[@]}" --backend gpu --frames "$gpu_frames" --json >"$work/g.json" 2>"$work/err" ||
+        if ! "$tvr" bench "${common[@]}" --backend gpu --frames "$gpu_frames" --json --ceiling >"$work/g.json" 2>"$work/err" ||
            ! "$tvr" bench "${common[@]}" --backend cpu --frames "$cpu_frames" --json >"$work/c.json" 2>>"$work/err" ||
            ! "$tvr" render "${common[@]}" --backend gpu -o "$work/g.npy" >/dev/null 2>>"$work/err" ||
            ! "$tvr" render "${common[@]}" --backend cpu -o "$work/c.npy" >/dev/null 2>>"$work/err"; then
@@ -92,9 +92,9 @@ for c in "${cases[@]}"; do
         fi
         gf=$(json "$work/g.json" fps) cf=$(json "$work/c.json" fps)
         printf '%-24s %-6s %-7s %10s %12s %12s %10s %10s %9s %9s\n' "$name" "${s}²" "$(json "$work/g.json" slices)" \
-            "$gf" "$(json "$work/g.json" gpu_ms.pass1)" "$(json "$work/g.json" gpu_ms.pass2)" "n/a" "$cf" \
+            "$gf" "$(json "$work/g.json" gpu_ms.pass1)" "$(json "$work/g.json" gpu_ms.pass2)" "$(json "$work/g.json" fraction_of_ceiling_in_memory)" "$cf" \
             "$(python3 -c "print('%.1f' % ($gf / $cf))")" "$(maxabs "$work/g.npy" "$work/c.npy")"
     done
 done
-echo "(fps: median of $gpu_frames orbit frames on the GPU, $cpu_frames on the CPU; gpu p1/p2 ms: median GPU time of each pass from timestamp queries, "-" where none (one rank has no pass 1); ceiling: not measured on the GPU yet)"
+echo "(fps: median of $gpu_frames orbit frames on the GPU, $cpu_frames on the CPU; gpu p1/p2 ms: median GPU time of each pass from timestamp queries, "-" where none (one rank has no pass 1); ceiling: the frame's samples a second over the GPU sampler's rate from memory, same texture format)"
 exit $fail

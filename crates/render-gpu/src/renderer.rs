@@ -157,6 +157,7 @@ struct Pipelines {
     light: wgpu::ComputePipeline,
     blur_x: wgpu::ComputePipeline,
     blur_y: wgpu::ComputePipeline,
+    ceiling: wgpu::ComputePipeline,
 }
 
 /// The region's densities as the shaders read them, and the density
@@ -385,6 +386,7 @@ impl GpuRenderer {
             light: pipeline("light_block"),
             blur_x: pipeline("blur_x"),
             blur_y: pipeline("blur_y"),
+            ceiling: pipeline("ceiling"),
             layout0,
         });
         made.push((format, p.clone()));
@@ -810,23 +812,124 @@ impl GpuRenderer {
     }
 }
 
-impl RegionRenderer for GpuRenderer {
-    fn name(&self) -> &str {
-        "gpu"
+impl GpuRenderer {
+    /// This GPU's trilinear-sampling rate in samples a second, with the
+    /// passes' own sampler on an `n³` volume of the prepared volume's
+    /// format: `n = 64` stays in cache, `n = 400` reads from memory. The
+    /// median of 5 timed dispatches of 2²⁰ invocations × 256 samples.
+    pub fn trilinear_rate(&self, n: usize) -> f64 {
+        let format = self
+            .volume
+            .as_ref()
+            .map_or(VolumeFormat::R32Float, |v| v.format);
+        let levels = if format == VolumeFormat::R32Float {
+            1.0
+        } else {
+            255.0
+        };
+        // Smooth data, alike for every format (numerators of `levels`).
+        let data: Vec<f32> = (0..n * n * n)
+            .map(|i| (((i * 2654435761) % 256) as f64 / levels) as f32)
+            .collect();
+        let p = self.pipelines(format);
+        let (view, _) = self.texture(format, [n; 3], &format.bytes(&data, levels));
+        let frame = FrameUniform {
+            global: [n as i32, n as i32, n as i32, 0],
+            levels: [(1.0 / levels) as f32, 0.0, 0.0, 0.0],
+            ..Zeroable::zeroed()
+        };
+        let (invocations, per) = (1u32 << 20, 256u32);
+        let block = BlockUniform {
+            count: per,
+            ..Zeroable::zeroed()
+        };
+        let s = wgpu::BufferUsages::STORAGE;
+        let frame_buf = self.init(
+            "frame",
+            bytemuck::bytes_of(&frame),
+            wgpu::BufferUsages::UNIFORM,
+        );
+        let block_buf = self.init(
+            "block",
+            bytemuck::bytes_of(&block),
+            wgpu::BufferUsages::UNIFORM,
+        );
+        let out = self.buffer("sums", u64::from(invocations) * 16, s);
+        // The bindings the ceiling does not use, one small buffer each
+        // (a buffer may not be bound read-only and read-write at once).
+        let unused: Vec<wgpu::Buffer> = (0..7).map(|_| self.buffer("unused", 16, s)).collect();
+        let group0 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ceiling"),
+            layout: &p.layout0,
+            entries: &[
+                entry(0, &frame_buf),
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                entry(2, &unused[0]),
+                entry(3, &out),
+                entry(4, &unused[1]),
+                entry(5, &unused[2]),
+                entry(6, &unused[3]),
+                entry(7, &unused[4]),
+                entry(8, &unused[5]),
+                entry(9, &unused[6]),
+            ],
+        });
+        let group1 = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ceiling block"),
+            layout: &self.layout1,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &block_buf,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<BlockUniform>() as u64),
+                }),
+            }],
+        });
+        let run = |invocations: u32| -> f64 {
+            let mut enc = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("ceiling"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("ceiling"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&p.ceiling);
+                pass.set_bind_group(0, &group0, &[]);
+                pass.set_bind_group(1, &group1, &[0]);
+                pass.dispatch_workgroups(invocations / 64, 1, 1);
+            }
+            let t = std::time::Instant::now();
+            self.queue.submit([enc.finish()]);
+            self.device
+                .poll(wgpu::PollType::wait_indefinitely())
+                .expect("the GPU finishes the ceiling");
+            t.elapsed().as_secs_f64()
+        };
+        // As many invocations as take about 0.1 s (a software adapter is
+        // slow), warmed up once, then the median of 5.
+        let probe = 1u32 << 14;
+        let t = run(probe).max(1e-6);
+        let count = ((f64::from(probe) * 0.1 / t) as u32).clamp(probe, invocations) / 64 * 64;
+        let mut times: Vec<f64> = (0..5).map(|_| run(count)).collect();
+        times.sort_by(f64::total_cmp);
+        f64::from(count) * f64::from(per) / times[2]
     }
 
-    fn prepare(&mut self, held: &Held) -> Result<()> {
-        let dims = held.densities.dims;
-        if let Some(a) = (0..3).find(|&a| dims[a] > self.max_3d as usize) {
-            return Err(FileError::usage(format!(
-                "the volume's {}x{}x{} voxels do not fit {}: its 3D textures are at most {} voxels a side ({} has {}); use --backend cpu, or more ranks with --decomposition objdiv",
-                dims[0], dims[1], dims[2], self.summary.name, self.max_3d,
-                ["x", "y", "z"][a], dims[a]
-            )));
-        }
-        let (format, levels) = VolumeFormat::of(&held.densities.data, held.range);
-        let bytes = format.bytes(&held.densities.data, levels);
-        let texel = bytes.len() / held.densities.data.len().max(1);
+    /// A 3D texture of `format` and `dims` holding `bytes`, and its texel size.
+    fn texture(
+        &self,
+        format: VolumeFormat,
+        dims: [usize; 3],
+        bytes: &[u8],
+    ) -> (wgpu::TextureView, usize) {
+        let texel = bytes.len() / (dims[0] * dims[1] * dims[2]).max(1);
         let size = wgpu::Extent3d {
             width: dims[0] as u32,
             height: dims[1] as u32,
@@ -850,7 +953,7 @@ impl RegionRenderer for GpuRenderer {
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
             },
-            &bytes,
+            bytes,
             wgpu::TexelCopyBufferLayout {
                 offset: 0,
                 bytes_per_row: Some((texel * dims[0]) as u32),
@@ -858,7 +961,30 @@ impl RegionRenderer for GpuRenderer {
             },
             size,
         );
-        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        (
+            texture.create_view(&wgpu::TextureViewDescriptor::default()),
+            texel,
+        )
+    }
+}
+
+impl RegionRenderer for GpuRenderer {
+    fn name(&self) -> &str {
+        "gpu"
+    }
+
+    fn prepare(&mut self, held: &Held) -> Result<()> {
+        let dims = held.densities.dims;
+        if let Some(a) = (0..3).find(|&a| dims[a] > self.max_3d as usize) {
+            return Err(FileError::usage(format!(
+                "the volume's {}x{}x{} voxels do not fit {}: its 3D textures are at most {} voxels a side ({} has {}); use --backend cpu, or more ranks with --decomposition objdiv",
+                dims[0], dims[1], dims[2], self.summary.name, self.max_3d,
+                ["x", "y", "z"][a], dims[a]
+            )));
+        }
+        let (format, levels) = VolumeFormat::of(&held.densities.data, held.range);
+        let bytes = format.bytes(&held.densities.data, levels);
+        let (view, _) = self.texture(format, dims, &bytes);
         let (bricks, ranges) = brick_ranges(&held.densities);
         self.volume = Some(Volume {
             view,

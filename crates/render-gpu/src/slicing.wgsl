@@ -334,3 +334,24 @@ fn blur_y(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     light[gid.x + res * gid.y] = acc;
 }
+
+// The sampling ceiling (`tvr bench --ceiling`): each invocation takes
+// `bl.count` trilinear samples with the passes' own `density` along a
+// line through the volume (a step of 0.73 voxels, a direction of its
+// own), and writes their sum so none is optimised away.
+@compute @workgroup_size(64)
+fn ceiling(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let n = vec3<f32>(fr.global.xyz);
+    var h = gid.x * 747796405u + 2891336453u;
+    let r = vec3<f32>(f32(h & 1023u), f32((h >> 10u) & 1023u), f32((h >> 20u) & 1023u)) / 1024.0;
+    var v = r * (n - vec3<f32>(1.0));
+    let dir = normalize(vec3<f32>(0.6, 0.7, 0.39) + 0.3 * r) * 0.73;
+    var acc = 0.0;
+    for (var s = 0u; s < bl.count; s++) {
+        acc += density(v);
+        v = v + dir;
+        // Wrap inside [0, n − 1].
+        v = select(v, v - (n - vec3<f32>(1.0)), v > n - vec3<f32>(1.0));
+    }
+    eye_buf[gid.x] = vec4<f32>(acc);
+}

@@ -26,7 +26,8 @@ fn median(v: &mut [f64]) -> f64 {
 /// thread, and the frame rate a frame's samples at the faster rate allow,
 /// from the voxel type the scene's bricked copy holds.
 struct Ceiling {
-    voxels: tvr_render_cpu::Voxels,
+    /// The voxel type (CPU) or texture format (GPU) sampled.
+    voxels: String,
     cache: f64,
     mem: f64,
     per_thread: (f64, f64),
@@ -47,11 +48,6 @@ pub fn run(
     }
     let scene = load_scene(path, flags)?;
     let (renderer, data) = start::start(&scene, comm)?;
-    if ceiling && renderer.cpu().is_none() {
-        return Err(FileError::usage(
-            "--ceiling measures the CPU's sampling ceiling; the GPU backend has none yet (use --backend cpu)",
-        ));
-    }
     let root = comm.rank() == 0;
     // Per frame: the frame time on this rank, then its pass times, bytes
     // sent and samples; rank 0 gathers them.
@@ -117,24 +113,36 @@ pub fn run(
     // passes read (the ranks' copies are alike: one type and one range for
     // the whole volume).
     let ceil = ceiling.then(|| {
-        let voxels = renderer
-            .cpu()
-            .and_then(|r| r.voxels())
-            .expect("the renderer was prepared by start");
-        let rate = |n: usize, per: usize| {
-            let mut v: Vec<f64> = (0..5)
-                .map(|_| tvr_render_cpu::trilinear_rate(n, per, voxels))
-                .collect();
-            median(&mut v)
+        let (voxels, cache, mem, per_thread) = match &renderer {
+            start::Renderer::Cpu(r) => {
+                let voxels = r.voxels().expect("the renderer was prepared by start");
+                let rate = |n: usize, per: usize| {
+                    let mut v: Vec<f64> = (0..5)
+                        .map(|_| tvr_render_cpu::trilinear_rate(n, per, voxels))
+                        .collect();
+                    median(&mut v)
+                };
+                let (cache, mem) = (rate(64, 4_000_000), rate(400, 4_000_000));
+                // The issue's figure is per core: the ceiling runs one
+                // thread a core unless `--threads` says otherwise, as the
+                // frames do.
+                let per = (cache / threads as f64, mem / threads as f64);
+                (voxels.name().to_string(), cache, mem, per)
+            }
+            // The GPU's own sampler on the same texture format.
+            start::Renderer::Gpu(g) => {
+                let (cache, mem) = (g.trilinear_rate(64), g.trilinear_rate(400));
+                let format = g
+                    .volume_format()
+                    .expect("the renderer was prepared by start");
+                (format!("{format:?}"), cache, mem, (cache, mem))
+            }
         };
-        let (cache, mem) = (rate(64, 4_000_000), rate(400, 4_000_000));
         Ceiling {
             voxels,
             cache,
             mem,
-            // The issue's figure is per core: the ceiling runs one thread a
-            // core unless `--threads` says otherwise, as the frames do.
-            per_thread: (cache / threads as f64, mem / threads as f64),
+            per_thread,
             // The bound this sets: no frame of these samples is faster.
             fps: cache.max(mem) / per_frame,
         }
@@ -190,7 +198,7 @@ pub fn run(
             j["fraction_of_ceiling_in_cache"] = serde_json::json!(sps / c.cache);
             j["fraction_of_ceiling_in_memory"] = serde_json::json!(sps / c.mem);
             j["ceiling_fps"] = serde_json::json!(c.fps);
-            j["ceiling_voxels"] = serde_json::json!(c.voxels.name());
+            j["ceiling_voxels"] = serde_json::json!(c.voxels);
         }
         println!(
             "{}",
@@ -228,17 +236,29 @@ pub fn run(
         println!("  bytes sent per frame (most by one rank): {bytes_med:.0}");
         println!("  peak memory per rank (KiB): {peak_kib:?}");
         if let Some(c) = &ceil {
-            println!(
-                "  ceiling (trilinear, {} voxels, {threads} threads): {:.1} M/s in cache ({:.1} a thread), \
-                 {:.1} M/s from memory ({:.1} a thread); renderer at {:.0} % / {:.0} % of it",
-                c.voxels.name(),
-                c.cache / 1e6,
-                c.per_thread.0 / 1e6,
-                c.mem / 1e6,
-                c.per_thread.1 / 1e6,
-                100.0 * sps / c.cache,
-                100.0 * sps / c.mem
-            );
+            if renderer.gpu().is_some() {
+                println!(
+                    "  ceiling (the GPU's trilinear sampler, {} texture): {:.1} M/s in cache, \
+                     {:.1} M/s from memory; renderer at {:.0} % / {:.0} % of it",
+                    c.voxels,
+                    c.cache / 1e6,
+                    c.mem / 1e6,
+                    100.0 * sps / c.cache,
+                    100.0 * sps / c.mem
+                );
+            } else {
+                println!(
+                    "  ceiling (trilinear, {} voxels, {threads} threads): {:.1} M/s in cache ({:.1} a thread), \
+                     {:.1} M/s from memory ({:.1} a thread); renderer at {:.0} % / {:.0} % of it",
+                    c.voxels,
+                    c.cache / 1e6,
+                    c.per_thread.0 / 1e6,
+                    c.mem / 1e6,
+                    c.per_thread.1 / 1e6,
+                    100.0 * sps / c.cache,
+                    100.0 * sps / c.mem
+                );
+            }
             println!(
                 "  at the ceiling's rate a frame's samples alone take {:.1} ms ({:.2} fps)",
                 1e3 / c.fps,

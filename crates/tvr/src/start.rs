@@ -29,14 +29,6 @@ impl Renderer {
         }
     }
 
-    /// The CPU renderer, if it is the one.
-    pub fn cpu(&self) -> Option<&CpuRenderer> {
-        match self {
-            Renderer::Cpu(r) => Some(r),
-            Renderer::Gpu(_) => None,
-        }
-    }
-
     /// The GPU renderer, if it is the one.
     pub fn gpu(&self) -> Option<&GpuRenderer> {
         match self {
