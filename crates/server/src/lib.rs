@@ -273,14 +273,21 @@ impl Server {
     }
 
     /// Renders on this thread until stopped: always the newest input, at
-    /// preview quality while the page says input goes on, and at full
-    /// quality once no input came for the policy's idle time; each frame is
+    /// preview quality while the page says input goes on (unless the last
+    /// full-quality frame was within the policy's `full_when_under_ms`),
+    /// and at full quality once no input came for the policy's idle time; each frame is
     /// encoded and handed to every connected page. A failed frame is logged
     /// and skipped.
     pub fn run(&self, backend: &mut dyn Backend) {
         let idle = Duration::from_millis(self.policy.idle_ms);
         // The id and quality of the last frame rendered.
         let mut last: Option<(u64, Quality)> = None;
+        // How long the last full-quality frame took, in milliseconds.
+        let mut full_ms: Option<f64> = None;
+        let keeps_up = |full_ms: Option<f64>| match (self.policy.full_when_under_ms, full_ms) {
+            (Some(bound), Some(ms)) => ms <= bound,
+            _ => false,
+        };
         let mut frame = 0u64;
         loop {
             let (job, quality) = {
@@ -290,7 +297,7 @@ impl Server {
                         return;
                     }
                     let p = &st.pending;
-                    let q = if p.preview {
+                    let q = if p.preview && !keeps_up(full_ms) {
                         Quality::Preview
                     } else {
                         Quality::Full
@@ -318,7 +325,12 @@ impl Server {
             };
             last = Some((job.id, quality));
             let request = self.request(&job, quality);
-            match backend.render(&request) {
+            let t = Instant::now();
+            let rendered = backend.render(&request);
+            if quality == Quality::Full {
+                full_ms = Some(t.elapsed().as_secs_f64() * 1e3);
+            }
+            match rendered {
                 Ok(r) => match self.publish(frame, &job, &request, r) {
                     Ok(()) => frame += 1,
                     Err(e) => eprintln!("tvr serve: frame not encoded: {e}"),

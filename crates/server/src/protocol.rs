@@ -272,6 +272,10 @@ pub struct PreviewPolicy {
     /// full-quality frame is rendered anyway (the page itself asks for it
     /// when input ends: this covers a page that never says so).
     pub idle_ms: u64,
+    /// While the last full-quality frame took at most this many
+    /// milliseconds, input is answered at full quality too (a renderer
+    /// that keeps up needs no preview); `None`: always previews.
+    pub full_when_under_ms: Option<f64>,
 }
 
 impl Default for PreviewPolicy {
@@ -281,6 +285,7 @@ impl Default for PreviewPolicy {
             slice_divisor: 4,
             shadow_divisor: 4,
             idle_ms: 600,
+            full_when_under_ms: None,
         }
     }
 }

@@ -72,6 +72,15 @@ fn temp_dir(name: &str) -> PathBuf {
 
 /// A server on a free port with the fake renderer on its own thread.
 fn start(name: &str, delay_ms: u64) -> (Arc<Server>, Arc<Mutex<Vec<Request>>>, PathBuf) {
+    start_with(name, delay_ms, None)
+}
+
+/// [`start`] with the policy's `full_when_under_ms`.
+fn start_with(
+    name: &str,
+    delay_ms: u64,
+    full_when_under_ms: Option<f64>,
+) -> (Arc<Server>, Arc<Mutex<Vec<Request>>>, PathBuf) {
     let dir = temp_dir(name);
     let config = Config {
         bind: "127.0.0.1".parse().unwrap(),
@@ -93,6 +102,7 @@ fn start(name: &str, delay_ms: u64) -> (Arc<Server>, Arc<Mutex<Vec<Request>>>, P
         preview: PreviewPolicy {
             max_side: 16,
             idle_ms: 100,
+            full_when_under_ms,
             ..PreviewPolicy::default()
         },
         handle_signals: false,
@@ -274,6 +284,24 @@ fn hello_then_frames_preview_while_input_goes_on_then_full() {
         assert_eq!(last.quality, Quality::Full);
         assert_eq!(last.curves.curves[3].eval(1.0), 0.5);
     });
+}
+
+/// A renderer that keeps up (full frames within the policy's bound, as
+/// the GPU backend's) answers input at full quality; a slow one previews.
+#[test]
+fn input_is_answered_at_full_quality_while_the_renderer_keeps_up() {
+    for (delay, bound, want) in [(5, 60.0, "full"), (120, 60.0, "preview")] {
+        let (s, _, _) = start_with(&format!("keeps-up-{delay}"), delay, Some(bound));
+        rt().block_on(async {
+            let (mut ws, _) = connect(&s).await;
+            let (h, _) = frame(&mut ws).await;
+            assert_eq!(h.quality, "full");
+            ws.send(view_msg(1, true, 40.0, 0.5)).await.unwrap();
+            let (p, _) = frame(&mut ws).await;
+            assert_eq!((p.quality.as_str(), p.input), (want, 1), "delay {delay} ms");
+        });
+        s.stop();
+    }
 }
 
 #[test]

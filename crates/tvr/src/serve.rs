@@ -87,7 +87,12 @@ pub fn run(
         curves: data.transfer.clone(),
         histogram,
         store,
-        preview: Default::default(),
+        // The GPU backend drags at full quality while a full frame takes
+        // at most 40 ms (25 frames a second); the CPU previews.
+        preview: tvr_server::PreviewPolicy {
+            full_when_under_ms: renderer.gpu().map(|_| 40.0),
+            ..Default::default()
+        },
         handle_signals: comm.size() == 1,
     };
     let server = match Server::start(config) {
