@@ -984,7 +984,19 @@ impl RegionRenderer for GpuRenderer {
         }
         let (format, levels) = VolumeFormat::of(&held.densities.data, held.range);
         let bytes = format.bytes(&held.densities.data, levels);
+        // Out of GPU memory is one clear error, not the default panic.
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let (view, _) = self.texture(format, dims, &bytes);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(FileError::usage(format!(
+                "the volume's {}x{}x{} voxels ({:.1} GiB as {format:?}) do not fit the memory of {}: {e}; use --backend cpu, or more ranks with --decomposition objdiv",
+                dims[0],
+                dims[1],
+                dims[2],
+                bytes.len() as f64 / (1u64 << 30) as f64,
+                self.summary.name
+            )));
+        }
         let (bricks, ranges) = brick_ranges(&held.densities);
         self.volume = Some(Volume {
             view,
