@@ -81,32 +81,30 @@ fn local_rank() -> usize {
     .unwrap_or(0)
 }
 
-/// The renderer `scene` asks for; `auto` says on stderr (rank 0) which it
-/// took and, falling back to the CPU, why.
-fn choose(scene: &Scene, comm: &dyn Comm) -> Result<Renderer> {
+/// The renderer `scene` asks for, and the line that says which (for
+/// stderr once the data are ready, so that an error in them stays the
+/// only line).
+fn choose(scene: &Scene) -> Result<(Renderer, Option<String>)> {
     let gpu = |want| {
         tvr_render_gpu::open(want, scene.render.gpu, local_rank())
             .map(|g| Renderer::Gpu(Box::new(g)))
     };
     let r = match scene.render.backend {
-        Backend::Cpu => return Ok(Renderer::Cpu(CpuRenderer::default())),
+        Backend::Cpu => return Ok((Renderer::Cpu(CpuRenderer::default()), None)),
         Backend::Gpu => gpu(Want::Any)?,
         Backend::Auto => match gpu(Want::Hardware) {
             Ok(r) => r,
             Err(e) => {
-                if comm.rank() == 0 {
-                    // The reason without its advice, which is what auto did.
-                    let why = e.message.trim_end_matches("; use --backend cpu");
-                    eprintln!("tvr: backend cpu (auto: {why}; --backend gpu takes a software one)");
-                }
-                return Ok(Renderer::Cpu(CpuRenderer::default()));
+                // The reason without its advice, which is what auto did.
+                let why = e.message.trim_end_matches("; use --backend cpu");
+                let line =
+                    format!("tvr: backend cpu (auto: {why}; --backend gpu takes a software one)");
+                return Ok((Renderer::Cpu(CpuRenderer::default()), Some(line)));
             }
         },
     };
-    if comm.rank() == 0 {
-        eprintln!("tvr: backend {}", r.describe());
-    }
-    Ok(r)
+    let line = format!("tvr: backend {}", r.describe());
+    Ok((r, Some(line)))
 }
 
 /// Sets the worker-thread count once for the process.
@@ -119,12 +117,16 @@ fn set_threads(scene: &Scene) {
     }
 }
 
-/// Sets the threads, reads and classifies this rank's share of `scene`
-/// (collective over `comm`) and prepares the renderer with it.
+/// Sets the threads, picks the renderer, reads and classifies this rank's
+/// share of `scene` (collective over `comm`) and prepares the renderer
+/// with it; then rank 0 says which renderer runs.
 pub fn start(scene: &Scene, comm: &dyn Comm) -> Result<(Renderer, RankData)> {
     set_threads(scene);
-    let mut renderer = choose(scene, comm)?;
+    let (mut renderer, line) = choose(scene)?;
     let data = tvr_frame::prepare(scene, comm, &mut renderer)?;
+    if let (0, Some(line)) = (comm.rank(), line) {
+        eprintln!("{line}");
+    }
     Ok((renderer, data))
 }
 

@@ -489,6 +489,10 @@ fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
                 "64",
                 "--height",
                 "64",
+                // The CPU renderer's memory: probing for a GPU would load
+                // a Vulkan driver into every rank (lavapipe: about 50 MB).
+                "--backend",
+                "cpu",
             ])
             .output()
             .unwrap();
