@@ -63,14 +63,69 @@ impl FileError {
     }
 }
 
+/// Characters of a message shown at most: a message that echoes a line
+/// or a token of a hostile file (a 50 MB line, 3 GB of NULs) is cut.
+pub const MAX_MESSAGE_CHARS: usize = 400;
+
+/// `s` cut to [`MAX_MESSAGE_CHARS`] characters, saying how much was left out.
+fn clipped(s: &str) -> std::borrow::Cow<'_, str> {
+    match s.char_indices().nth(MAX_MESSAGE_CHARS) {
+        None => s.into(),
+        Some((at, _)) => format!("{}… ({} more bytes)", &s[..at], s.len() - at).into(),
+    }
+}
+
 impl fmt::Display for FileError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let m = clipped(&self.message);
         match (self.path.as_os_str().is_empty(), self.line) {
-            (true, _) => write!(f, "{}", self.message),
-            (false, None) => write!(f, "{}: {}", self.path.display(), self.message),
-            (false, Some(l)) => write!(f, "{}:{}: {}", self.path.display(), l, self.message),
+            (true, _) => write!(f, "{m}"),
+            (false, None) => write!(f, "{}: {m}", self.path.display()),
+            (false, Some(l)) => write!(f, "{}:{}: {m}", self.path.display(), l),
         }
     }
+}
+
+/// Largest text file read (configs, descriptors, curves, TOML scenes,
+/// headers): anything larger is not one of ours.
+pub const MAX_TEXT_BYTES: u64 = 1 << 20;
+
+/// Checks that `path` is a regular file before it is opened (a FIFO would
+/// block the open, a device such as `/dev/zero` never ends) and returns
+/// its length; a directory, a FIFO, a device or a socket is one clear
+/// error.
+pub fn regular_file(path: &Path) -> Result<u64> {
+    let meta = std::fs::metadata(path).map_err(|e| FileError::io(path, &e))?;
+    if meta.is_dir() {
+        return Err(FileError::new(path, "is a directory, not a file"));
+    }
+    if !meta.is_file() {
+        return Err(FileError::new(
+            path,
+            "is not a regular file (a FIFO, device or socket), so it is not read",
+        ));
+    }
+    Ok(meta.len())
+}
+
+/// Reads a text file of ours whole: a regular file of at most
+/// [`MAX_TEXT_BYTES`], else one clear error naming it.
+pub fn read_text_file(path: &Path, what: &str) -> Result<Vec<u8>> {
+    let len = regular_file(path)?;
+    if len > MAX_TEXT_BYTES {
+        return Err(FileError::new(
+            path,
+            format!(
+                "is {len} bytes; a {what} is at most {MAX_TEXT_BYTES} bytes, so this is not one"
+            ),
+        ));
+    }
+    let mut bytes = std::fs::read(path).map_err(|e| FileError::io(path, &e))?;
+    // A UTF-8 byte-order mark is not part of the first line.
+    if bytes.starts_with(&[0xEF, 0xBB, 0xBF]) {
+        bytes.drain(..3);
+    }
+    Ok(bytes)
 }
 
 impl std::error::Error for FileError {}
@@ -89,6 +144,53 @@ mod tests {
         let e = FileError::new("x.raw", "too short");
         assert_eq!(e.to_string(), "x.raw: too short");
         assert_eq!(FileError::usage("bad flag").to_string(), "bad flag");
+    }
+
+    #[test]
+    fn long_messages_are_cut() {
+        let e = FileError::at_line(
+            "c.curve",
+            1,
+            format!("`{}` is not a number", "x".repeat(5000)),
+        );
+        let shown = e.to_string();
+        assert!(
+            shown.chars().count() < MAX_MESSAGE_CHARS + 60,
+            "{}",
+            shown.len()
+        );
+        assert!(shown.ends_with("more bytes)"), "{shown}");
+        assert_eq!(FileError::usage("short").to_string(), "short");
+    }
+
+    #[test]
+    fn a_fifo_is_refused_without_blocking() {
+        let p = std::env::temp_dir().join(format!("tvr-fifo-{}", std::process::id()));
+        let c = std::ffi::CString::new(p.to_str().unwrap()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path for the call's duration.
+        assert_eq!(unsafe { libc_mkfifo(c.as_ptr(), 0o600) }, 0);
+        let e = regular_file(&p).unwrap_err();
+        assert!(e.message.contains("not a regular file"), "{e}");
+        std::fs::remove_file(&p).unwrap();
+        assert!(regular_file(Path::new("/dev/zero")).is_err());
+    }
+
+    extern "C" {
+        #[link_name = "mkfifo"]
+        fn libc_mkfifo(path: *const std::ffi::c_char, mode: u32) -> i32;
+    }
+
+    #[test]
+    fn a_bom_is_dropped_and_big_text_refused() {
+        let p = std::env::temp_dir().join(format!("tvr-bom-{}", std::process::id()));
+        std::fs::write(&p, b"\xEF\xBB\xBFline\n").unwrap();
+        assert_eq!(read_text_file(&p, "config").unwrap(), b"line\n");
+        std::fs::write(&p, vec![b'x'; (MAX_TEXT_BYTES + 1) as usize]).unwrap();
+        assert!(read_text_file(&p, "config")
+            .unwrap_err()
+            .message
+            .contains("at most"));
+        std::fs::remove_file(&p).unwrap();
     }
 
     #[test]

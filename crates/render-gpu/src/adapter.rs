@@ -55,7 +55,37 @@ impl AdapterSummary {
     }
 }
 
+/// Mesa's software Vulkan prints two error lines when `XDG_RUNTIME_DIR`
+/// is unset or not a folder, and takes one or two threads at random
+/// unless `LP_NUM_THREADS` says: give it a private runtime folder and all
+/// cores before any driver loads (called before the render threads start).
+fn settle_driver_environment() {
+    let runtime_ok =
+        std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+    if !runtime_ok {
+        let uid = std::fs::read_to_string("/proc/self/status")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("Uid:"))
+                    .and_then(|l| l.split_whitespace().nth(1).map(String::from))
+            })
+            .unwrap_or_default();
+        let dir = std::env::temp_dir().join(format!("tvr-runtime-{uid}"));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+        std::env::set_var("LP_NUM_THREADS", n.to_string());
+    }
+}
+
 fn instance() -> wgpu::Instance {
+    settle_driver_environment();
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
     desc.backends = wgpu::Backends::VULKAN;
     wgpu::Instance::new(desc)

@@ -7,6 +7,10 @@ use tvr_error::{FileError, Result};
 /// `f × up` vanishes.
 pub const MAX_ELEVATION: f64 = 89.9;
 
+/// The longest image side, pixels (a 16384² frame's buffers take about
+/// 19 GiB).
+pub const MAX_IMAGE_SIDE: usize = 16384;
+
 /// An orbit camera around the origin, `+y` up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
@@ -106,6 +110,13 @@ impl Camera {
                 "--width {} --height {}: the image needs at least one pixel",
                 self.width, self.height
             )));
+        }
+        for (flag, v) in [("--width", self.width), ("--height", self.height)] {
+            if v > MAX_IMAGE_SIDE {
+                return Err(FileError::usage(format!(
+                    "{flag} {v}: an image side is at most {MAX_IMAGE_SIDE} pixels"
+                )));
+            }
         }
         if !(self.distance.is_finite() && self.distance > 0.0) {
             return Err(FileError::usage(format!(

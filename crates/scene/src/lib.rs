@@ -8,7 +8,7 @@ mod camera;
 mod seed_config;
 mod toml_scene;
 
-pub use camera::{Basis, Camera, MAX_ELEVATION};
+pub use camera::{Basis, Camera, MAX_ELEVATION, MAX_IMAGE_SIDE};
 pub use glam::DVec3;
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
@@ -99,6 +99,12 @@ impl Decomposition {
         }
     }
 }
+
+/// The most slices a frame may have (the seed's largest volume, 1877
+/// slices deep, is drawn with 2816).
+pub const MAX_SLICES: usize = 65536;
+/// The largest light buffer, `R × R` (at 8192, 512 MiB of `f64` a copy).
+pub const MAX_SHADOW_RES: usize = 8192;
 
 /// Which renderer draws the frames (`--backend`, TOML `backend`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -290,7 +296,7 @@ impl Scene {
             }
             return Ok(Scene::for_volume(path));
         }
-        let bytes = std::fs::read(path).map_err(|e| FileError::io(path, &e))?;
+        let bytes = tvr_error::read_text_file(path, "scene file")?;
         let text = match std::str::from_utf8(&bytes) {
             Ok(t) if !t.contains('\0') => t,
             _ => {
@@ -356,11 +362,19 @@ impl Scene {
         if self.render.slices == Some(0) {
             return Err(FileError::usage("--slices must be at least 1"));
         }
+        if let Some(n) = self.render.slices.filter(|&n| n > MAX_SLICES) {
+            return Err(FileError::usage(format!(
+                "--slices {n}: must be at most {MAX_SLICES}"
+            )));
+        }
         if self.render.shadow_res == 0 {
             return Err(FileError::usage("--shadow-res must be at least 1"));
         }
-        if self.render.shadow_res > 16384 {
-            return Err(FileError::usage("--shadow-res must be at most 16384"));
+        if self.render.shadow_res > MAX_SHADOW_RES {
+            return Err(FileError::usage(format!(
+                "--shadow-res {}: must be at most {MAX_SHADOW_RES}",
+                self.render.shadow_res
+            )));
         }
         let v = match self.light.dir {
             LightDir::Camera(v) | LightDir::World(v) => v,

@@ -33,8 +33,13 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         return Err(FileError::at_line(path, n + 1, "line is empty"));
     }
     let rel = |s: &str| -> PathBuf { dir.join(s) };
-    let count = |n: usize, what: &str| -> Result<usize> {
+    let count = |n: usize, what: &str, max: usize| -> Result<usize> {
         match lines[n].parse::<usize>() {
+            Ok(v) if v > max => Err(FileError::at_line(
+                path,
+                n + 1,
+                format!("{what} must be at most {max}, found {v}"),
+            )),
             Ok(v) if v > 0 => Ok(v),
             Ok(_) => Err(FileError::at_line(
                 path,
@@ -51,8 +56,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
             )),
         }
     };
-    let slices = count(5, "slice count")?;
-    let shadow_res = count(6, "shadow-map resolution")?;
+    let slices = count(5, "slice count", crate::MAX_SLICES)?;
+    let shadow_res = count(6, "shadow-map resolution", crate::MAX_SHADOW_RES)?;
     let flipped = match lines[7] {
         "flipped" => true,
         "not flipped" => false,

@@ -164,8 +164,33 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         },
         gpu: r.gpu,
     };
-    scene
-        .apply(&settings)
-        .map_err(|e| FileError::new(path, e.message))?;
+    scene.apply(&settings).map_err(|e| {
+        // The settings' messages name the flag; a file's name its key.
+        const KEYS: [(&str, &str); 14] = [
+            ("--width", "width"),
+            ("--height", "height"),
+            ("--azimuth", "azimuth"),
+            ("--elevation", "elevation"),
+            ("--distance", "distance"),
+            ("--fov", "fov"),
+            ("--slices", "slices"),
+            ("--shadow-res", "shadow_res"),
+            ("--light-camera/--light-world", "camera/world"),
+            ("--ambient", "ambient"),
+            ("--diffuse", "diffuse"),
+            ("--scattering", "scattering"),
+            ("--background", "background"),
+            ("--threads", "threads"),
+        ];
+        let found = KEYS.iter().find(|(flag, _)| e.message.starts_with(flag));
+        match found {
+            Some(&(flag, key)) => {
+                let msg = format!("{key}{}", &e.message[flag.len()..]);
+                let first = key.split('/').next().unwrap_or(key);
+                err(first, msg)
+            }
+            None => FileError::new(path, e.message),
+        }
+    })?;
     Ok(scene)
 }

@@ -122,7 +122,7 @@ impl Curve {
 
     /// Reads a `.curve` file.
     pub fn read(path: &Path) -> Result<Curve> {
-        let bytes = std::fs::read(path).map_err(|e| FileError::io(path, &e))?;
+        let bytes = tvr_error::read_text_file(path, "curve file")?;
         let text = std::str::from_utf8(&bytes).map_err(|_| {
             FileError::new(path, "is not a text file (curve files are `x y` lines)")
         })?;

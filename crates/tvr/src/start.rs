@@ -6,7 +6,7 @@
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use tvr_composite::{Comm, Framelet};
-use tvr_error::Result;
+use tvr_error::{FileError, Result};
 use tvr_frame::{Held, Job, PassStats, RankData, RegionRenderer};
 use tvr_render_cpu::CpuRenderer;
 use tvr_render_gpu::{GpuRenderer, Want};
@@ -107,9 +107,63 @@ fn choose(scene: &Scene) -> Result<(Renderer, Option<String>)> {
     Ok((r, Some(line)))
 }
 
-/// Sets the worker-thread count once for the process.
+/// Bytes a frame's image buffers take a pixel at most: the CPU pass's
+/// f64 planes (32), its per-pixel exponents (8), the framelet and the
+/// frame (16 each).
+const BYTES_A_PIXEL: u64 = 72;
+/// Bytes of one light buffer a texel (f64), and how many copies a frame
+/// may hold besides the ring (the pass's own, the exchanged map).
+const BYTES_A_TEXEL: u64 = 8;
+const LIGHT_COPIES: u64 = 4;
+
+/// `MemAvailable` of `/proc/meminfo` in bytes, where Linux says.
+fn available_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let l = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    Some(l.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
+}
+
+/// Refuses a frame whose image and light buffers alone would not fit this
+/// machine's available memory, naming the flags that size them (before
+/// any of it, or of the volume, is allocated).
+fn check_memory(scene: &Scene) -> Result<()> {
+    let Some(avail) = available_memory() else {
+        return Ok(());
+    };
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    let (w, h) = (scene.camera.width as u64, scene.camera.height as u64);
+    let r = scene.render.shadow_res as u64;
+    let eye = w.saturating_mul(h).saturating_mul(BYTES_A_PIXEL);
+    // The render pass's ring of light buffers is at most 64 MiB.
+    let light = r
+        .saturating_mul(r)
+        .saturating_mul(BYTES_A_TEXEL * LIGHT_COPIES)
+        + (64 << 20);
+    if eye.saturating_add(light) > avail {
+        return Err(FileError::usage(format!(
+            "--width {w} × --height {h} and --shadow-res {r} need {:.1} GiB for the eye buffers and {:.1} GiB for the light buffers; this machine has {:.1} GiB available",
+            gib(eye),
+            gib(light),
+            gib(avail)
+        )));
+    }
+    Ok(())
+}
+
+/// Worker threads beyond this many a core only slow a frame down (2000
+/// threads on 2 cores took 60 s for a 0.1 s frame).
+const MAX_THREADS_PER_CORE: usize = 4;
+
+/// Sets the worker-thread count once for the process, capped at
+/// [`MAX_THREADS_PER_CORE`] a core with a warning.
 fn set_threads(scene: &Scene) {
-    if let Some(n) = scene.render.threads {
+    if let Some(mut n) = scene.render.threads {
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let cap = MAX_THREADS_PER_CORE * cores;
+        if n > cap {
+            eprintln!("tvr: warning: --threads {n} is over {MAX_THREADS_PER_CORE} a core on {cores} cores; using {cap}");
+            n = cap;
+        }
         // Fails only if already set, which leaves the earlier setting.
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -121,8 +175,11 @@ fn set_threads(scene: &Scene) {
 /// share of `scene` (collective over `comm`) and prepares the renderer
 /// with it; then rank 0 says which renderer runs.
 pub fn start(scene: &Scene, comm: &dyn Comm) -> Result<(Renderer, RankData)> {
-    set_threads(scene);
+    check_memory(scene)?;
+    // The renderer first: a GPU driver's environment is settled before
+    // the worker threads start.
     let (mut renderer, line) = choose(scene)?;
+    set_threads(scene);
     let data = tvr_frame::prepare(scene, comm, &mut renderer)?;
     if let (0, Some(line)) = (comm.rank(), line) {
         eprintln!("{line}");

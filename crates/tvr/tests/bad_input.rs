@@ -834,3 +834,160 @@ fn bench_on_bad_input() {
     a.extend(args(&["--frames", "1", "--width", "32", "--height", "32"]));
     fails(&dir, &a, &[p(&dir.join("nothere.volume"))]);
 }
+
+// ---------------------------------------------------------------------------
+// Bounded resources and hostile files: each case aborted, hung or ran for
+// minutes before the bounds (the harness kills a run after TIMEOUT).
+
+#[test]
+fn image_side_over_the_bound_is_refused_before_any_allocation() {
+    let (dir, cfg) = nucleon("huge-image");
+    let out = dir.join("out.png");
+    let mut a = args(&["render"]);
+    a.push(cfg.into());
+    a.extend(args(&["-o"]));
+    a.push(out.into());
+    a.extend(args(&["--width", "100000", "--height", "100000"]));
+    fails(&dir, &a, &["--width 100000".into(), "16384".into()]);
+}
+
+#[test]
+fn slice_count_over_the_bound_is_refused_on_the_flag_and_the_config_line() {
+    let (dir, cfg) = nucleon("huge-slices-flag");
+    render_fails(
+        &dir,
+        &cfg,
+        &["--slices", "10000000"],
+        &["--slices 10000000".into(), "65536".into()],
+    );
+    let (dir, cfg) = nucleon("huge-slices-line");
+    set_line(&cfg, 6, "10000000");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 6), "65536".into()]);
+    let (dir, cfg) = nucleon("huge-shadow-line");
+    set_line(&cfg, 7, "100000");
+    render_fails(&dir, &cfg, &[], &[at(&cfg, 7), "8192".into()]);
+}
+
+#[test]
+fn toml_values_out_of_bounds_name_the_file_key_and_line() {
+    for (name, body, key, line) in [
+        (
+            "toml-width",
+            "[camera]\nwidth = 100000\n",
+            "width 100000",
+            3,
+        ),
+        ("toml-inf", "[light]\nambient = inf\n", "ambient inf", 3),
+        (
+            "toml-slices",
+            "[render]\nslices = 10000000\n",
+            "slices 10000000",
+            3,
+        ),
+    ] {
+        let (dir, _) = nucleon(name);
+        let scene = dir.join("scene.toml");
+        write(&scene, format!("volume = \"nucleon.volume\"\n{body}"));
+        render_fails(&dir, &scene, &[], &[at(&scene, line), key.into()]);
+    }
+}
+
+/// A FIFO as the scene, as the config's volume and as a curve: refused at
+/// once (opening one blocks until a writer comes).
+#[test]
+fn fifos_are_refused_without_hanging() {
+    let mkfifo = |p: &Path| {
+        let st = Command::new("mkfifo").arg(p).status().unwrap();
+        assert!(st.success());
+    };
+    let dir = case_dir("fifo-scene");
+    let f = dir.join("scene.cfg");
+    mkfifo(&f);
+    render_fails(&dir, &f, &[], &[p(&f), "not a regular file".into()]);
+    let (dir, cfg) = nucleon("fifo-volume");
+    let f = dir.join("pipe.nrrd");
+    mkfifo(&f);
+    set_line(&cfg, 1, "pipe.nrrd");
+    render_fails(&dir, &cfg, &[], &[p(&f), "not a regular file".into()]);
+    let (dir, cfg) = nucleon("fifo-curve");
+    let f = dir.join("NucleonRed.curve");
+    std::fs::remove_file(&f).unwrap();
+    mkfifo(&f);
+    render_fails(&dir, &cfg, &[], &[p(&f), "not a regular file".into()]);
+    let (dir, cfg) = nucleon("dev-zero-curve");
+    set_line(&cfg, 2, "/dev/zero");
+    render_fails(
+        &dir,
+        &cfg,
+        &[],
+        &["/dev/zero".into(), "not a regular file".into()],
+    );
+}
+
+/// A text file far larger than any of ours is refused before it is read,
+/// and no message echoes more than a few hundred characters of a line.
+#[test]
+fn huge_text_files_are_refused_and_long_lines_are_not_echoed_whole() {
+    let dir = case_dir("huge-config");
+    let cfg = dir.join("big.cfg");
+    write(&cfg, vec![b'a'; 3 << 20]);
+    render_fails(&dir, &cfg, &[], &[p(&cfg), "at most 1048576 bytes".into()]);
+    let (dir, cfg) = nucleon("long-line");
+    let curve = dir.join("NucleonRed.curve");
+    write(&curve, format!("0 0\n{} 1\n", "x".repeat(200_000)));
+    let before = listing(&dir);
+    let mut a = args(&["render"]);
+    a.push(cfg.clone().into());
+    a.extend(args(&["-o"]));
+    a.push(dir.join("out.png").into());
+    let r = tvr(&dir, &a);
+    assert_ne!(r.code, Some(0));
+    assert!(r.stderr.len() < 1000, "{} bytes on stderr", r.stderr.len());
+    assert_eq!(listing(&dir), before);
+}
+
+/// A UTF-8 byte-order mark before the first line is not part of the
+/// volume's path.
+#[test]
+fn a_config_with_a_byte_order_mark_renders() {
+    let (dir, cfg) = nucleon("bom");
+    edit(&cfg, |t| format!("\u{feff}{t}"));
+    let out = dir.join("out.png");
+    let mut a = args(&["render"]);
+    a.push(cfg.into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    a.extend(args(&["--width", "16", "--height", "16"]));
+    let r = tvr(&dir, &a);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.what, r.stderr);
+    assert!(out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Thousands of threads are capped at a few a core, with a warning (2000
+/// took 60 s for a 0.1 s frame).
+#[test]
+fn threads_far_over_the_cores_are_capped_with_a_warning() {
+    let (dir, cfg) = nucleon("threads");
+    let out = dir.join("out.png");
+    let mut a = args(&["render"]);
+    a.push(cfg.into());
+    a.extend(args(&["-o"]));
+    a.push(out.clone().into());
+    a.extend(args(&[
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--threads",
+        "2000",
+        "--backend",
+        "cpu",
+    ]));
+    let t = Instant::now();
+    let r = tvr(&dir, &a);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.what, r.stderr);
+    assert!(r.stderr.contains("warning: --threads 2000"), "{}", r.stderr);
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

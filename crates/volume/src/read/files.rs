@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 /// Opens `path` for reading and returns it with its length; a directory or a
 /// missing file is one clear error.
 pub(crate) fn open_file(path: &Path) -> Result<(File, u64)> {
+    // Before opening: a FIFO would block the open.
+    tvr_error::regular_file(path)?;
     let file = File::open(path).map_err(|e| FileError::io(path, &e))?;
     let meta = file.metadata().map_err(|e| FileError::io(path, &e))?;
     if meta.is_dir() {
