@@ -44,18 +44,7 @@ fn plan(size: [f64; 3]) -> Plan {
     Plan::new(&camera, l, size, [N; 3], 40, 24)
 }
 
-/// The voxels `[lo, hi)` of `d`, as one rank holds them.
-fn crop(d: &Densities, lo: [usize; 3], hi: [usize; 3]) -> Densities {
-    let dims = std::array::from_fn(|a| hi[a] - lo[a]);
-    let mut data = Vec::new();
-    for k in lo[2]..hi[2] {
-        for j in lo[1]..hi[1] {
-            let row = d.dims[0] * (j + d.dims[1] * k);
-            data.extend_from_slice(&d.data[row + lo[0]..row + hi[0]]);
-        }
-    }
-    Densities { dims, data }
-}
+use tvr_testdata::kit::crop;
 
 /// The largest difference of any channel of any pixel.
 fn max_abs(img: &tvr_composite::Image, want: &[[f64; 4]]) -> f64 {

@@ -11,22 +11,7 @@ use tvr_slicing::Plan;
 use tvr_transfer::{Curve, TransferFunction};
 use tvr_volume::Densities;
 
-/// A small deterministic generator (xorshift64*), so failures reproduce.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-    fn int(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next() * (hi - lo + 1) as f64) as usize % (hi - lo + 1)
-    }
-}
+use tvr_testdata::kit::Rng;
 
 fn production(plan: &Plan, vol: &Densities, tf: &TransferFunction, shading: Shading) -> Image {
     render_with(plan, vol, tf, shading, Options::EXACT)
@@ -87,14 +72,7 @@ fn random_curve(rng: &mut Rng, max_y: f64) -> Curve {
     random_curve_of(rng, max_y, 5)
 }
 
-/// A random curve of 1 to `most` points.
-fn random_curve_of(rng: &mut Rng, max_y: f64, most: usize) -> Curve {
-    let n = rng.int(1, most);
-    let mut xs: Vec<f64> = (0..n).map(|_| rng.next()).collect();
-    xs.sort_by(f64::total_cmp);
-    xs.dedup();
-    Curve::new(xs.into_iter().map(|x| (x, rng.range(0.0, max_y))).collect()).unwrap()
-}
+use tvr_testdata::kit::random_curve as random_curve_of;
 
 /// A random direction toward the light in camera coordinates: beside the
 /// eye in even cases (front to back), behind the volume in odd ones (back

@@ -19,22 +19,7 @@ use tvr_slicing::Plan;
 use tvr_transfer::{Curve, TransferFunction};
 use tvr_volume::Densities;
 
-/// A small deterministic generator (xorshift64*), so failures reproduce.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-    fn int(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next() * (hi - lo + 1) as f64) as usize % (hi - lo + 1)
-    }
-}
+use tvr_testdata::kit::{crop, random_curve, Rng};
 
 /// The GPU renderer, or `None` after a skip line (a failure under CI).
 fn gpu() -> Option<GpuRenderer> {
@@ -53,14 +38,6 @@ fn gpu() -> Option<GpuRenderer> {
             None
         }
     }
-}
-
-fn random_curve(rng: &mut Rng, max_y: f64, most: usize) -> Curve {
-    let n = rng.int(1, most);
-    let mut xs: Vec<f64> = (0..n).map(|_| rng.next()).collect();
-    xs.sort_by(f64::total_cmp);
-    xs.dedup();
-    Curve::new(xs.into_iter().map(|x| (x, rng.range(0.0, max_y))).collect()).unwrap()
 }
 
 /// The held share of `vol` for `region`'s rank: here the whole volume.
@@ -308,19 +285,6 @@ fn bricks_and_slabs_equal_the_cpu_ones() {
             );
         }
     }
-}
-
-/// The voxels `[lo, hi)` of `d`.
-fn crop(d: &Densities, lo: [usize; 3], hi: [usize; 3]) -> Densities {
-    let dims = std::array::from_fn(|a| hi[a] - lo[a]);
-    let mut data = Vec::new();
-    for k in lo[2]..hi[2] {
-        for j in lo[1]..hi[1] {
-            let row = d.dims[0] * (j + d.dims[1] * k);
-            data.extend_from_slice(&d.data[row + lo[0]..row + hi[0]]);
-        }
-    }
-    Densities { dims, data }
 }
 
 /// A volume wider than the adapter's 3D textures is one clear error that

@@ -11,9 +11,10 @@ use tvr_transfer::{Curve, TransferFunction, CHANNELS};
 pub struct CurveStore {
     paths: [PathBuf; 4],
     initial: TransferFunction,
-    /// Whether the files hold the curves `L` should load: the scene named
-    /// them, or `P` wrote them in this session.
-    state: Mutex<bool>,
+    /// Whether the files hold the curves `L` should load (the scene named
+    /// them, or `P` wrote them in this session), and whether this session
+    /// has kept the files' first versions in `.bak` yet.
+    state: Mutex<(bool, bool)>,
 }
 
 impl CurveStore {
@@ -30,7 +31,7 @@ impl CurveStore {
         CurveStore {
             paths,
             initial,
-            state: Mutex::new(named),
+            state: Mutex::new((named, false)),
         }
     }
 
@@ -39,45 +40,86 @@ impl CurveStore {
         &self.paths
     }
 
-    /// Writes the curves into the four files. Each file is written to a
-    /// temporary name beside it, synced and renamed into place; a file that
-    /// existed is first copied to `<file>.bak`. Returns the files written.
+    /// Writes the curves into the four files. Each is written to a
+    /// temporary name beside the file it stands for (a symbolic link's
+    /// target, so the link keeps pointing at the new curve), synced and
+    /// renamed into place. The first save of a session keeps each file's
+    /// earlier version in `<file>.bak` (written the same way), so saving
+    /// twice keeps what was there before the session. On any failure the
+    /// temporary files are removed and the files are as they were, or
+    /// (past the first rename) some hold the new curves. Returns the files
+    /// written.
     pub fn save(&self, tf: &TransferFunction) -> std::io::Result<Vec<PathBuf>> {
-        let mut saved = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        // All four temporary files first, so a full disk leaves the old
-        // curves in place.
-        let mut temps = Vec::with_capacity(4);
-        for (c, path) in self.paths.iter().enumerate() {
-            let tmp = temp_name(path);
+        let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        // Where each curve really lives: through a symbolic link to its
+        // target (a file not there yet stays as named).
+        let targets: Vec<PathBuf> = self
+            .paths
+            .iter()
+            .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone()))
+            .collect();
+        let mut temps: Vec<PathBuf> = Vec::new();
+        let cleanup = |temps: &[PathBuf]| {
+            for t in temps {
+                let _ = std::fs::remove_file(t);
+            }
+        };
+        // Everything is written before anything is renamed, so a full disk
+        // leaves the old curves (and the old .bak) in place.
+        // The .bak renames come first: one that fails leaves every curve
+        // as it was.
+        let mut baks: Vec<(PathBuf, PathBuf)> = Vec::new();
+        let mut renames: Vec<(PathBuf, PathBuf)> = Vec::new();
+        for (c, target) in targets.iter().enumerate() {
+            let tmp = temp_name(target);
+            temps.push(tmp.clone());
             let write = || -> std::io::Result<()> {
                 let mut f = std::fs::File::create(&tmp)?;
                 f.write_all(tf.curves[c].to_text(CHANNELS[c]).as_bytes())?;
                 f.sync_all()
             };
             if let Err(e) = write() {
-                let _ = std::fs::remove_file(&tmp);
-                for t in &temps {
-                    let _ = std::fs::remove_file(t);
-                }
+                cleanup(&temps);
                 return Err(with_path(e, &tmp));
             }
-            temps.push(tmp);
-        }
-        for (tmp, path) in temps.iter().zip(&self.paths) {
-            if path.is_file() {
-                std::fs::copy(path, bak_name(path)).map_err(|e| with_path(e, path))?;
+            if !st.1 && target.is_file() {
+                let bak = bak_name(target);
+                let bak_tmp = temp_name(&bak);
+                temps.push(bak_tmp.clone());
+                let copy = || -> std::io::Result<()> {
+                    std::fs::copy(target, &bak_tmp)?;
+                    std::fs::File::open(&bak_tmp)?.sync_all()
+                };
+                if let Err(e) = copy() {
+                    cleanup(&temps);
+                    return Err(with_path(e, &bak));
+                }
+                baks.push((bak_tmp, bak));
             }
-            std::fs::rename(tmp, path).map_err(|e| with_path(e, path))?;
+            renames.push((tmp, target.clone()));
         }
-        *saved = true;
+        baks.append(&mut renames);
+        let renames = baks;
+        for (n, (from, to)) in renames.iter().enumerate() {
+            if let Err(e) = std::fs::rename(from, to) {
+                cleanup(
+                    &renames[n..]
+                        .iter()
+                        .map(|(f, _)| f.clone())
+                        .collect::<Vec<_>>(),
+                );
+                return Err(with_path(e, to));
+            }
+        }
+        *st = (true, true);
         Ok(self.paths.to_vec())
     }
 
     /// The last saved curves: the files, once the scene named them or `P`
     /// wrote them; before that, the curves the viewer started with.
     pub fn load(&self) -> Result<(TransferFunction, String), String> {
-        let saved = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        if !*saved {
+        let saved = self.state.lock().unwrap_or_else(|e| e.into_inner()).0;
+        if !saved {
             return Ok((
                 self.initial.clone(),
                 "the curves the viewer started with".into(),
@@ -204,14 +246,63 @@ mod tests {
         store.save(&tf(0.4)).unwrap();
         let alpha = Curve::read(&paths[3]).unwrap();
         assert_eq!(alpha, tf(0.4).curves[3]);
+        // Two saves in a session keep the version from before it.
         let bak = Curve::read(&bak_name(&paths[3])).unwrap();
-        assert_eq!(bak, tf(0.3).curves[3]);
+        assert_eq!(bak, tf(0.2).curves[3]);
         let stray: Vec<_> = std::fs::read_dir(&d)
             .unwrap()
             .filter_map(|e| e.ok())
             .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
             .collect();
         assert!(stray.is_empty());
+    }
+
+    #[test]
+    fn a_symlinked_curve_file_updates_its_target() {
+        let d = dir("link");
+        let real = d.join("real");
+        std::fs::create_dir_all(&real).unwrap();
+        let paths = CHANNELS.map(|c| d.join(format!("L{c}.curve")));
+        for (c, p) in paths.iter().enumerate() {
+            let t = real.join(format!("L{c}.curve"));
+            std::fs::write(&t, tf(0.2).curves[c].to_text(CHANNELS[c])).unwrap();
+            std::os::unix::fs::symlink(&t, p).unwrap();
+        }
+        let store = CurveStore::for_scene(&d.join("x.cfg"), Some(paths.clone()), tf(0.2));
+        store.save(&tf(0.6)).unwrap();
+        for (c, p) in paths.iter().enumerate() {
+            assert!(std::fs::symlink_metadata(p)
+                .unwrap()
+                .file_type()
+                .is_symlink());
+            assert_eq!(Curve::read(p).unwrap(), tf(0.6).curves[c]);
+        }
+        assert_eq!(
+            Curve::read(&real.join("L3.curve.bak")).unwrap(),
+            tf(0.2).curves[3]
+        );
+    }
+
+    #[test]
+    fn a_failed_save_leaves_no_temporary_files_and_the_curves_as_they_were() {
+        let d = dir("fail");
+        let paths = CHANNELS.map(|c| d.join(format!("F{c}.curve")));
+        for (c, p) in paths.iter().enumerate() {
+            std::fs::write(p, tf(0.2).curves[c].to_text(CHANNELS[c])).unwrap();
+        }
+        // The alpha curve's .bak cannot be written: a folder is in the way.
+        std::fs::create_dir_all(bak_name(&paths[3])).unwrap();
+        let store = CurveStore::for_scene(&d.join("x.cfg"), Some(paths.clone()), tf(0.2));
+        assert!(store.save(&tf(0.7)).is_err());
+        for (c, p) in paths.iter().enumerate() {
+            assert_eq!(Curve::read(p).unwrap(), tf(0.2).curves[c]);
+        }
+        let stray: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+            .collect();
+        assert!(stray.is_empty(), "{stray:?}");
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! Where the tests find their data, in one place.
+//! Where the tests find their data, in one place (and, in [`kit`], the
+//! helpers several test suites share).
 //!
 //! - [`data_dir`]: the folder of the real data sets, `TVR_DATA` if set, else
 //!   `../shared/data` beside the repository (a relative `TVR_DATA` is taken
@@ -22,6 +23,8 @@
 //! };
 //! # let _ = cfg;
 //! ```
+
+pub mod kit;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

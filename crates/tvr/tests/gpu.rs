@@ -27,12 +27,7 @@ fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
 }
 
 fn read_npy(path: &Path) -> Vec<f32> {
-    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let hl = u16::from_le_bytes([b[8], b[9]]) as usize;
-    b[10 + hl..]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
+    tvr_testdata::kit::read_npy(path).2
 }
 
 /// No Vulkan driver at all, as the loader sees it.

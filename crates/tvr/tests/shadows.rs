@@ -8,25 +8,7 @@
 use std::path::Path;
 use std::process::Command;
 
-/// Reads a `.npy` of `<f4`, H × W × 4, as written by `tvr render`.
-fn read_npy(path: &Path) -> (usize, usize, Vec<f32>) {
-    let b = std::fs::read(path).unwrap();
-    assert_eq!(&b[..6], b"\x93NUMPY");
-    let hl = u16::from_le_bytes([b[8], b[9]]) as usize;
-    let header = std::str::from_utf8(&b[10..10 + hl]).unwrap();
-    assert!(header.contains("'<f4'"), "{header}");
-    let shape = &header[header.find("'shape': (").unwrap() + 10..];
-    let dims: Vec<usize> = shape[..shape.find(')').unwrap()]
-        .split(',')
-        .filter_map(|s| s.trim().parse().ok())
-        .collect();
-    let px: Vec<f32> = b[10 + hl..]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    assert_eq!(px.len(), dims[0] * dims[1] * 4);
-    (dims[0], dims[1], px)
-}
+use tvr_testdata::kit::read_npy;
 
 fn render(scene: &Path, out: &Path, extra: &[&str]) -> Vec<f32> {
     let st = Command::new(env!("CARGO_BIN_EXE_tvr"))
