@@ -94,7 +94,7 @@ pub fn read_volume_with(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     if let Some(dims) = crate::synthetic::parse_name(path) {
         return crate::synthetic::synthetic(dims?, path);
     }
-    match Format::from_path(path) {
+    let v = match Format::from_path(path) {
         Some(Format::Descriptor) => descriptor::read(path, opts),
         Some(Format::Nrrd) => nrrd::read(path, opts),
         Some(Format::MetaImage) => mhd::read(path, opts),
@@ -102,7 +102,9 @@ pub fn read_volume_with(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         Some(Format::Nifti) => nifti::read(path, opts),
         Some(Format::Raw) => raw::read(path, opts),
         None => Err(unknown(path)),
-    }
+    }?;
+    finite_size(path, v.extent)?;
+    Ok(v)
 }
 
 /// What a volume's header says, read without its data.
@@ -151,7 +153,7 @@ pub fn read_header(path: &Path) -> Result<Header> {
     if let Some(dims) = crate::synthetic::parse_name(path) {
         return Ok(Header::of_grid(dims?, VoxelType::U8, [1.0; 3]));
     }
-    match Format::from_path(path) {
+    let h = match Format::from_path(path) {
         Some(Format::Descriptor) => descriptor::header(path),
         Some(Format::Nrrd) => nrrd::header(path),
         Some(Format::MetaImage) => mhd::header(path),
@@ -159,7 +161,24 @@ pub fn read_header(path: &Path) -> Result<Header> {
         Some(Format::Nifti) => nifti::header(path),
         Some(Format::Raw) => raw::header(path),
         None => Err(unknown(path)),
+    }?;
+    finite_size(path, h.extent)?;
+    Ok(h)
+}
+
+/// A physical size must be a positive finite number on every axis (a
+/// spacing of 1e308 times a few hundred voxels is not).
+fn finite_size(path: &Path, extent: [f64; 3]) -> Result<()> {
+    if extent.iter().all(|e| e.is_finite() && *e > 0.0) {
+        return Ok(());
     }
+    Err(FileError::new(
+        path,
+        format!(
+            "the spacing gives a physical size of {} x {} x {}: each must be a positive finite number",
+            extent[0], extent[1], extent[2]
+        ),
+    ))
 }
 
 /// Voxels `[lo, hi)` per axis (`hi` exclusive) of the volume at `path`, as
@@ -203,6 +222,7 @@ pub fn read_volume_box(
             None => return Err(unknown(path)),
         }
     };
+    finite_size(path, header.extent)?;
     let dims = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
     debug_assert_eq!(samples.len(), dims.iter().product::<usize>());
     Ok(SubVolume {

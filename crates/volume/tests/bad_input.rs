@@ -687,6 +687,54 @@ fn nifti_errors() {
     expect(&err(&p), &p, None, "longer");
     let p = write(&d, "notgz.nii.gz", &src);
     expect(&err(&p), &p, None, "gzip");
+    // Validated as the other formats are: a 2-D image, and a zero, NaN or
+    // infinite pixdim (each was read, with a spacing of 1).
+    let mut b = src.clone();
+    b[40..42].copy_from_slice(&2i16.to_le_bytes());
+    let p = write(&d, "2d.nii", &b);
+    expect(&err(&p), &p, None, "only 3-D");
+    for (k, v) in [(1, 0.0f32), (2, f32::NAN), (3, f32::INFINITY)] {
+        let mut b = src.clone();
+        b[76 + 4 * k..80 + 4 * k].copy_from_slice(&v.to_le_bytes());
+        let p = write(&d, &format!("pixdim{k}.nii"), &b);
+        expect(&err(&p), &p, None, &format!("pixdim[{k}]"));
+    }
+}
+
+/// A spacing that makes the physical size infinite is an error, not an
+/// empty picture; a huge but finite direction vector is read as such.
+#[test]
+fn spacings_that_overflow_are_errors_and_huge_directions_are_measured() {
+    let d = scratch("nrrd-huge");
+    let raw = [0u8; 5 * 4 * 3];
+    let head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 5 4 3\nencoding: raw\n";
+    let p = write(
+        &d,
+        "inf.nrrd",
+        [format!("{head}spacings: 1e308 1 1\n\n").as_bytes(), &raw].concat(),
+    );
+    expect(&err(&p), &p, None, "positive finite");
+    assert!(tvr_volume::read_header(&p).is_err());
+    let p = write(
+        &d,
+        "big.nrrd",
+        [
+            format!(
+                "{head}space dimension: 3\nspace directions: (1e200,1e200,0) (0,1,0) (0,0,1)\n\n"
+            )
+            .as_bytes(),
+            &raw,
+        ]
+        .concat(),
+    );
+    // Its norm, 1.41e200, times 5 voxels is finite: the volume reads, as
+    // a very flat box.
+    let v = read_volume(&p).unwrap();
+    assert!(
+        (v.spacing[0] / 1.414213562e200 - 1.0).abs() < 1e-6,
+        "{:?}",
+        v.spacing
+    );
 }
 
 #[test]

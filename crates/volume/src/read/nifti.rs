@@ -139,6 +139,12 @@ fn parse(path: &Path) -> Result<(Parsed, Box<dyn Read>)> {
             format!("dim[0] = {ndim}: not between 1 and 7"),
         ));
     }
+    if ndim < 3 {
+        return Err(FileError::new(
+            path,
+            format!("dim[0] = {ndim}: only 3-D volumes are read"),
+        ));
+    }
     let mut dims = [1usize; 3];
     for k in 1..=ndim as usize {
         let d = i16_at(40 + 2 * k);
@@ -169,10 +175,17 @@ fn parse(path: &Path) -> Result<(Parsed, Box<dyn Read>)> {
     let mut spacing = [1.0f64; 3];
     for (k, s) in spacing.iter_mut().enumerate() {
         let p = f32_at(76 + 4 * (k + 1)) as f64;
-        // A zero or junk pixdim (common in hand-made files) counts as 1.
-        if p.is_finite() && p != 0.0 {
-            *s = p.abs();
+        // Checked as the other formats' spacings are (the sign is ignored).
+        if !(p.is_finite() && p != 0.0) {
+            return Err(FileError::new(
+                path,
+                format!(
+                    "pixdim[{}] = {p}: a spacing must be a non-zero finite number",
+                    k + 1
+                ),
+            ));
         }
+        *s = p.abs();
     }
     let vox = f32_at(108);
     if !vox.is_finite() || vox < HEADER as f32 || vox.fract() != 0.0 || vox > 1e12 {

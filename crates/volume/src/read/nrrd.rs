@@ -49,15 +49,23 @@ fn directions(path: &Path, no: usize, s: &str) -> Result<Vec<Option<f64>>> {
             rest = r.trim_start();
         } else if let Some(r) = rest.strip_prefix('(') {
             let end = r.find(')').ok_or_else(|| bad("a `(` has no `)`"))?;
-            let mut sq = 0.0;
+            let mut v = Vec::new();
             for c in r[..end].split(',') {
-                let v: f64 = c
-                    .trim()
-                    .parse()
-                    .map_err(|_| bad(&format!("`{}` is not a number", c.trim())))?;
-                sq += v * v;
+                v.push(
+                    c.trim()
+                        .parse::<f64>()
+                        .map_err(|_| bad(&format!("`{}` is not a number", c.trim())))?,
+                );
             }
-            out.push(Some(sq.sqrt()));
+            // The norm scaled by the largest component, so (1e200, 1e200,
+            // 0) is 1.41e200 and not an overflow to infinity.
+            let m = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let norm = if m > 0.0 && m.is_finite() {
+                m * v.iter().map(|x| (x / m) * (x / m)).sum::<f64>().sqrt()
+            } else {
+                m
+            };
+            out.push(Some(norm));
             rest = r[end + 1..].trim_start();
         } else {
             return Err(bad("expected vectors such as (1,0,0) or `none`"));
@@ -210,6 +218,13 @@ fn parse(path: &Path) -> Result<Parsed> {
         for (axis, s) in spacing.iter_mut().enumerate() {
             match dirs[first + axis] {
                 Some(n) if n.is_finite() && n > 0.0 => *s = n,
+                Some(n) if n > 0.0 => {
+                    return Err(FileError::at_line(
+                        path,
+                        l,
+                        format!("space directions: axis {axis}'s vector is not finite ({n})"),
+                    ))
+                }
                 _ => {
                     return Err(FileError::at_line(
                         path,
