@@ -237,6 +237,11 @@ impl Server {
                 wait_for_signal().await;
                 eprintln!("tvr serve: stopping");
                 s.stop();
+                // A frame in progress is not waited for past this: the
+                // process ends within 2 s of the signal, mid-frame too.
+                tokio::time::sleep(Duration::from_millis(1500)).await;
+                eprintln!("tvr serve: a frame is still in progress; exiting now");
+                std::process::exit(0);
             });
         }
         let host = match addr.ip() {

@@ -45,6 +45,20 @@ pub fn check_writable(path: &Path) -> Result<Format> {
             format!("folder {} does not exist", dir.display()),
         ));
     }
+    // Before any rendering: can a file be made there at all (permissions,
+    // a read-only file system)?
+    let probe = dir.join(format!(".tvr-write-probe-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+        }
+        Err(e) => {
+            return Err(FileError::new(
+                path,
+                format!("cannot write into folder {}: {e}", dir.display()),
+            ))
+        }
+    }
     Ok(f)
 }
 

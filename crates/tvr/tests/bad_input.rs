@@ -991,3 +991,21 @@ fn threads_far_over_the_cores_are_capped_with_a_warning() {
     assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An output folder nothing can be written into fails before the frame is
+/// rendered (it used to fail only after), here a slow one.
+#[test]
+fn an_unwritable_output_folder_fails_before_rendering() {
+    let dir = case_dir("unwritable-out");
+    let mut a = args(&["render", "synthetic:64x64x64", "-o", "/proc/tvr-out.png"]);
+    a.extend(args(&[
+        "--slices", "3000", "--width", "512", "--height", "512",
+    ]));
+    let t = Instant::now();
+    fails(
+        &dir,
+        &a,
+        &["/proc/tvr-out.png".into(), "cannot write".into()],
+    );
+    assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+}
