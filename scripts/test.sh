@@ -60,6 +60,15 @@ suite() {
     fi
 }
 cargo build --release -p tvr >/dev/null 2>&1
+# The fuzz targets must build (running them is scripts/fuzz.sh, not CI).
+if cargo build --release --manifest-path "$root/fuzz/Cargo.toml" >"$log" 2>&1; then
+    passed=$((passed + 1))
+    echo "ok - the fuzz targets build"
+else
+    failed=$((failed + 1))
+    tail -20 "$log"
+    echo "FAIL - the fuzz targets do not build"
+fi
 # The viewer in real headless Chromium (installs chromium and playwright-core).
 suite "$root/tests-web/run.sh"
 if [ "$(id -u)" -eq 0 ]; then
