@@ -21,7 +21,8 @@ pub use agree::{all_gather_f64, all_min_max, all_sum};
 pub use bricks::{balanced_ranges, brick_grid, cut, eye_order, light_order, Brick};
 pub use layout::{auto_decomposition, Layout, Split};
 pub use renderer::{
-    Held, Job, PassStats, Region, RegionRenderer, Shading, EYE_EPSILON, LIGHT_EPSILON,
+    cancel_frame, clear_cancel, frame_cancelled, Held, Job, PassStats, Region, RegionRenderer,
+    Shading, EYE_EPSILON, LIGHT_EPSILON,
 };
 pub use share::{prepare, RankData};
 pub use three_pass::{frame, render_frame, FrameStats};

@@ -123,6 +123,28 @@ pub const EYE_EPSILON: f64 = 4e-6;
 /// most as much.
 pub const LIGHT_EPSILON: f64 = 4e-6;
 
+/// The process's switch for abandoning the frame in progress: the viewer
+/// sets it when a newer view arrives, the renderers look at it between
+/// blocks of slices and return at once (what they return is then thrown
+/// away), and it is cleared before each frame. One switch, since a
+/// process renders one frame at a time.
+static CANCEL_FRAME: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Asks the frame in progress to stop (see [`frame_cancelled`]).
+pub fn cancel_frame() {
+    CANCEL_FRAME.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether the frame in progress is to be abandoned.
+pub fn frame_cancelled() -> bool {
+    CANCEL_FRAME.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Clears the switch, before a frame that is to be finished.
+pub fn clear_cancel() {
+    CANCEL_FRAME.store(false, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// What a pass did, for the benchmark.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PassStats {

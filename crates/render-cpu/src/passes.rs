@@ -1005,6 +1005,9 @@ fn light_pass_on_worker(
     let ctx = Ctx::new(plan, field, tf, region, shading, opts).with_light_spans();
     let mut light = LightBuffer::ones(plan.light.res);
     for k in region.slice_range(plan.slices) {
+        if tvr_frame::frame_cancelled() {
+            break; // the frame is abandoned
+        }
         let c = plan.plane(k);
         let poly = ctx.polygon(c);
         if !poly.is_empty() {
@@ -1222,6 +1225,9 @@ fn render_pass_on_worker(
     }
     let (w, h) = (plan.camera.width, plan.camera.height);
     for k0 in slices.clone().step_by(block) {
+        if tvr_frame::frame_cancelled() {
+            break; // the frame is abandoned
+        }
         let k1 = (k0 + block).min(slices.end);
         // Each slice of the block: plane, and the framelet's pixels its
         // polygon covers.

@@ -148,6 +148,8 @@ struct BlockPlan {
 const RING_BYTES: usize = 64 << 20;
 /// The longest block of slices one pair of dispatches draws.
 const MAX_BLOCK: usize = 32;
+/// Blocks recorded between two looks at the frame-cancel switch.
+const CANCEL_CHECK_BLOCKS: usize = 8;
 
 /// The passes' pipelines for one volume format.
 #[derive(Debug)]
@@ -728,11 +730,13 @@ impl GpuRenderer {
                 }),
             }],
         });
-        let mut enc = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
+        let new_encoder = || {
+            self.device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("frame"),
+                })
+        };
+        let mut enc = new_encoder();
         enc.clear_buffer(&eye_buf, 0, None);
         enc.clear_buffer(&counts_buf, 0, None);
         let queries = self.timestamps.then(|| {
@@ -742,18 +746,39 @@ impl GpuRenderer {
                 count: 2,
             })
         });
-        {
+        // The blocks go to the GPU in chunks, each waited for, so that the
+        // frame-cancel switch is looked at every CANCEL_CHECK_BLOCKS blocks.
+        let chunks: Vec<&[BlockPlan]> = blocks.chunks(CANCEL_CHECK_BLOCKS).collect();
+        let mut cancelled = false;
+        for (c, chunk) in chunks.iter().enumerate() {
+            if c > 0 {
+                self.queue
+                    .submit([std::mem::replace(&mut enc, new_encoder()).finish()]);
+                self.device
+                    .poll(wgpu::PollType::wait_indefinitely())
+                    .expect("the GPU finishes a chunk");
+                if tvr_frame::frame_cancelled() {
+                    cancelled = true;
+                    break; // the frame is abandoned
+                }
+            }
+            let last = c + 1 == chunks.len();
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("slices"),
-                timestamp_writes: queries.as_ref().map(|q| wgpu::ComputePassTimestampWrites {
-                    query_set: q,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
+                // The frame's first pass starts the clock, its last one
+                // stops it.
+                timestamp_writes: queries.as_ref().filter(|_| c == 0 || last).map(|q| {
+                    wgpu::ComputePassTimestampWrites {
+                        query_set: q,
+                        beginning_of_pass_write_index: (c == 0).then_some(0),
+                        end_of_pass_write_index: last.then_some(1),
+                    }
                 }),
             });
             pass.set_bind_group(0, &group0, &[]);
             let all_texels = res.div_ceil(16) as u32;
-            for (n, b) in blocks.iter().enumerate() {
+            for (i, b) in chunk.iter().enumerate() {
+                let n = c * CANCEL_CHECK_BLOCKS + i;
                 // A block whose slices miss the region draws nothing and
                 // leaves the light as it is.
                 let Some((li, lj)) = b.light else { continue };
@@ -772,6 +797,9 @@ impl GpuRenderer {
                 }
             }
         }
+        // Timings only of a whole frame (with one chunk or none, the
+        // queries are written by that pass).
+        let queries = queries.filter(|_| !cancelled && !chunks.is_empty());
         let mr = wgpu::BufferUsages::MAP_READ | dst;
         let eye_back = self.buffer("eye_back", eye_len, mr);
         let light_back = self.buffer("light_back", light_len, mr);

@@ -49,6 +49,9 @@ pub struct Config {
     /// End [`Server::run`] on SIGINT or SIGTERM (one process; under a
     /// launcher the launcher handles signals).
     pub handle_signals: bool,
+    /// How to abandon the frame in progress when newer input arrives
+    /// (`None`: every frame is finished).
+    pub cancel: Option<CancelHook>,
 }
 
 /// Render quality of a frame.
@@ -100,9 +103,15 @@ pub struct Rendered {
 
 /// What renders frames: the distributed frame on rank 0.
 pub trait Backend {
-    /// Renders `request` (`width × height` RGB bytes), or says why not.
-    fn render(&mut self, request: &Request) -> Result<Rendered, String>;
+    /// Renders `request` (`width × height` RGB bytes), or says why not;
+    /// `None` when the frame was abandoned for newer input (see
+    /// [`Config::cancel`]).
+    fn render(&mut self, request: &Request) -> Result<Option<Rendered>, String>;
 }
+
+/// Called when newer input arrives while a frame is being rendered, so
+/// that the backend can abandon it (the newest input is rendered next).
+pub type CancelHook = std::sync::Arc<dyn Fn() + Send + Sync>;
 
 /// The newest input, shared between the connections and the render loop.
 #[derive(Debug, Clone)]
@@ -120,12 +129,15 @@ pub(crate) struct Pending {
 pub(crate) struct State {
     pub pending: Pending,
     pub shutdown: bool,
+    /// The id of the input whose frame is being rendered, if one is.
+    pub rendering: Option<u64>,
 }
 
 pub(crate) struct Shared {
     pub state: Mutex<State>,
     pub wake: Condvar,
     pub malformed: AtomicU64,
+    pub cancel: Option<CancelHook>,
 }
 
 impl Shared {
@@ -145,6 +157,10 @@ impl Shared {
             curves,
             received: Instant::now(),
         };
+        // A frame of older input in progress is abandoned.
+        if let (Some(_), Some(cancel)) = (st.rendering, &self.cancel) {
+            cancel();
+        }
         self.wake.notify_all();
     }
 
@@ -215,9 +231,11 @@ impl Server {
                     received: Instant::now(),
                 },
                 shutdown: false,
+                rendering: None,
             }),
             wake: Condvar::new(),
             malformed: AtomicU64::new(0),
+            cancel: config.cancel,
         });
         let (frames, _) = tokio::sync::watch::channel(None);
         let (width, height) = (config.info.width, config.info.height);
@@ -331,15 +349,21 @@ impl Server {
             last = Some((job.id, quality));
             let request = self.request(&job, quality);
             let t = Instant::now();
+            self.shared.lock().rendering = Some(job.id);
             let rendered = backend.render(&request);
-            if quality == Quality::Full {
-                full_ms = Some(t.elapsed().as_secs_f64() * 1e3);
-            }
+            self.shared.lock().rendering = None;
             match rendered {
-                Ok(r) => match self.publish(frame, &job, &request, r) {
-                    Ok(()) => frame += 1,
-                    Err(e) => eprintln!("tvr serve: frame not encoded: {e}"),
-                },
+                Ok(Some(r)) => {
+                    if quality == Quality::Full {
+                        full_ms = Some(t.elapsed().as_secs_f64() * 1e3);
+                    }
+                    match self.publish(frame, &job, &request, r) {
+                        Ok(()) => frame += 1,
+                        Err(e) => eprintln!("tvr serve: frame not encoded: {e}"),
+                    }
+                }
+                // Abandoned for newer input, which is rendered next.
+                Ok(None) => last = None,
                 Err(e) => eprintln!("tvr serve: frame not rendered: {e}"),
             }
         }

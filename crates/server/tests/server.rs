@@ -7,6 +7,7 @@ use futures_util::{SinkExt, StreamExt};
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
@@ -21,19 +22,35 @@ use tvr_transfer::{Curve, TransferFunction};
 struct Fake {
     delay: Duration,
     log: Arc<Mutex<Vec<Request>>>,
+    /// Its cancel switch, which the server's hook sets.
+    cancelled: Arc<AtomicBool>,
 }
 
 impl Backend for Fake {
-    fn render(&mut self, r: &Request) -> Result<Rendered, String> {
-        std::thread::sleep(self.delay);
+    fn render(&mut self, r: &Request) -> Result<Option<Rendered>, String> {
+        // The delay, in steps that look at the cancel switch as a
+        // renderer does between blocks; an azimuth of 123 takes 60 s.
+        let delay = if r.view.azimuth == 123.0 {
+            Duration::from_secs(60)
+        } else {
+            self.delay
+        };
+        self.cancelled.store(false, Ordering::SeqCst);
+        let t = Instant::now();
+        while t.elapsed() < delay {
+            if self.cancelled.load(Ordering::SeqCst) {
+                return Ok(None);
+            }
+            std::thread::sleep(Duration::from_millis(5).min(delay));
+        }
         self.log.lock().unwrap().push(r.clone());
         let c = (r.view.azimuth as usize % 256) as u8;
-        Ok(Rendered {
+        Ok(Some(Rendered {
             rgb: vec![c; r.width * r.height * 3],
             render_ms: self.delay.as_secs_f64() * 1e3,
             composite_ms: 0.0,
             ranks: 1,
-        })
+        }))
     }
 }
 
@@ -82,6 +99,8 @@ fn start_with(
     full_when_under_ms: Option<f64>,
 ) -> (Arc<Server>, Arc<Mutex<Vec<Request>>>, PathBuf) {
     let dir = temp_dir(name);
+    let cancelled = Arc::new(AtomicBool::new(false));
+    let hook = cancelled.clone();
     let config = Config {
         bind: "127.0.0.1".parse().unwrap(),
         port: 0,
@@ -106,6 +125,7 @@ fn start_with(
             ..PreviewPolicy::default()
         },
         handle_signals: false,
+        cancel: Some(Arc::new(move || hook.store(true, Ordering::SeqCst))),
     };
     let server = Arc::new(Server::start(config).unwrap());
     let log = Arc::new(Mutex::new(Vec::new()));
@@ -114,6 +134,7 @@ fn start_with(
         let mut fake = Fake {
             delay: Duration::from_millis(delay_ms),
             log: l,
+            cancelled,
         };
         s.run(&mut fake);
     });
@@ -284,6 +305,27 @@ fn hello_then_frames_preview_while_input_goes_on_then_full() {
         assert_eq!(last.quality, Quality::Full);
         assert_eq!(last.curves.curves[3].eval(1.0), 0.5);
     });
+}
+
+/// A frame in flight is abandoned when newer input arrives: a view that
+/// would take 60 s is followed by a normal one, answered within 2 s.
+#[test]
+fn a_huge_frame_in_flight_gives_way_to_a_newer_view() {
+    let (s, log, _) = start("cancel", 5);
+    rt().block_on(async {
+        let (mut ws, _) = connect(&s).await;
+        let _ = frame(&mut ws).await;
+        ws.send(view_msg(1, false, 123.0, 0.5)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let t = Instant::now();
+        ws.send(view_msg(2, false, 40.0, 0.5)).await.unwrap();
+        let (f, _) = frame(&mut ws).await;
+        assert_eq!((f.input, f.azimuth), (2, 40.0));
+        assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+        // The huge frame was never finished.
+        assert!(log.lock().unwrap().iter().all(|r| r.view.azimuth != 123.0));
+    });
+    s.stop();
 }
 
 /// A renderer that keeps up (full frames within the policy's bound, as

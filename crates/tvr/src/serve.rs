@@ -94,6 +94,10 @@ pub fn run(
             ..Default::default()
         },
         handle_signals: comm.size() == 1,
+        // One process abandons a frame for newer input; under mpirun the
+        // other ranks could not be told mid-frame, so every frame ends.
+        cancel: (comm.size() == 1)
+            .then(|| std::sync::Arc::new(tvr_frame::cancel_frame) as tvr_server::CancelHook),
     };
     let server = match Server::start(config) {
         Ok(s) => s,
@@ -242,7 +246,9 @@ struct Root<'a> {
 }
 
 impl Backend for Root<'_> {
-    fn render(&mut self, r: &Request) -> std::result::Result<Rendered, String> {
+    fn render(&mut self, r: &Request) -> std::result::Result<Option<Rendered>, String> {
+        // This frame is to be finished unless newer input comes.
+        tvr_frame::clear_cancel();
         let msg = encode(r);
         // Rank 0 renders what the others decode, to the last bit.
         let s = decode(&msg).ok_or("the frame's settings do not encode")?;
@@ -259,13 +265,16 @@ impl Backend for Root<'_> {
         );
         let all = all_gather_f64(self.comm, &[st.pass1_ms + st.pass2_ms, st.pass3_ms]);
         let slowest = |i: usize| all.iter().map(|t| t[i]).fold(0.0, f64::max);
+        if tvr_frame::frame_cancelled() {
+            return Ok(None);
+        }
         let img = img.ok_or("rank 0 got no image")?;
-        Ok(Rendered {
+        Ok(Some(Rendered {
             rgb: img.to_rgb8(scene.render.background),
             render_ms: slowest(0),
             composite_ms: slowest(1),
             ranks: self.comm.size(),
-        })
+        }))
     }
 }
 
