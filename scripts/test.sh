@@ -60,8 +60,9 @@ suite() {
     fi
 }
 cargo build --release -p tvr >/dev/null 2>&1
-# The fuzz targets must build (running them is scripts/fuzz.sh, not CI).
-if cargo build --release --manifest-path "$root/fuzz/Cargo.toml" >"$log" 2>&1; then
+# The fuzz targets must build (a debug build; running them is
+# scripts/fuzz.sh, not CI).
+if cargo build --manifest-path "$root/fuzz/Cargo.toml" >"$log" 2>&1; then
     passed=$((passed + 1))
     echo "ok - the fuzz targets build"
 else
