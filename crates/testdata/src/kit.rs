@@ -74,3 +74,36 @@ pub fn read_npy(path: &Path) -> (usize, usize, Vec<f32>) {
     assert_eq!(px.len(), dims[0] * dims[1] * 4, "{}", path.display());
     (dims[0], dims[1], px)
 }
+
+/// Whether `tvr render --backend gpu` (the binary `tvr`) finds an adapter
+/// here; `false` after a skip line, and a failure under CI (`CI=true`),
+/// where lavapipe must be installed.
+pub fn have_gpu(tvr: &str) -> bool {
+    let out = std::env::temp_dir().join(format!("tvr-gpu-probe-{}.npy", std::process::id()));
+    let r = std::process::Command::new(tvr)
+        .args([
+            "render",
+            "synthetic:8x8x8",
+            "--width",
+            "8",
+            "--height",
+            "8",
+            "--backend",
+            "gpu",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .expect("tvr runs");
+    let _ = std::fs::remove_file(&out);
+    if r.status.success() {
+        return true;
+    }
+    let err = String::from_utf8_lossy(&r.stderr).trim().to_string();
+    assert!(
+        !crate::in_ci(),
+        "CI=true, where the GPU backend must run (lavapipe): {err}"
+    );
+    crate::skip(&format!("needs a Vulkan adapter: {err}"));
+    false
+}

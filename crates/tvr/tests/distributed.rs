@@ -306,29 +306,7 @@ fn rank_pids(parent: u32, rank: usize) -> Vec<u32> {
 /// brick face, both eye orders.
 #[test]
 fn gpu_frames_on_2_to_4_ranks_equal_the_one_rank_gpu_frame() {
-    let probe = tmp("gpu-probe.npy");
-    let r = Command::new(tvr())
-        .args([
-            "render",
-            "synthetic:8x8x8",
-            "--width",
-            "8",
-            "--height",
-            "8",
-            "--backend",
-            "gpu",
-            "-o",
-        ])
-        .arg(&probe)
-        .output()
-        .unwrap();
-    if !r.status.success() {
-        let err = String::from_utf8_lossy(&r.stderr).to_string();
-        assert!(
-            !tvr_testdata::in_ci(),
-            "CI=true, where the GPU backend must run (lavapipe): {err}"
-        );
-        tvr_testdata::skip(&format!("needs a Vulkan adapter: {}", err.trim()));
+    if !tvr_testdata::kit::have_gpu(tvr()) {
         return;
     }
     for (seed, view) in [

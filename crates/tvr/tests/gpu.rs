@@ -77,36 +77,9 @@ fn gpu_without_an_adapter_is_one_error_and_auto_falls_back_to_the_cpu() {
     assert!(err.contains("--gpu 7"), "{err}");
 }
 
-/// Whether `--backend gpu` finds an adapter here; `false` after a skip
-/// line (a failure under CI=true, where lavapipe must be installed).
-pub fn have_gpu() -> bool {
-    let out = tmp("probe.npy");
-    let o = out.to_str().unwrap();
-    let r = run(
-        &[
-            "render",
-            "synthetic:8x8x8",
-            "-o",
-            o,
-            "--width",
-            "8",
-            "--height",
-            "8",
-            "--backend",
-            "gpu",
-        ],
-        &[],
-    );
-    if r.status.success() {
-        return true;
-    }
-    let err = String::from_utf8_lossy(&r.stderr).to_string();
-    assert!(
-        !tvr_testdata::in_ci(),
-        "CI=true, where the GPU backend must run (lavapipe): {err}"
-    );
-    tvr_testdata::skip(&format!("needs a Vulkan adapter: {}", err.trim()));
-    false
+/// Whether the GPU backend runs here (else a skip line).
+fn have_gpu() -> bool {
+    tvr_testdata::kit::have_gpu(tvr())
 }
 
 #[test]
