@@ -1711,6 +1711,7 @@ mod tests {
             fov_y: 30.0,
             width: 40,
             height: 36,
+            up: Default::default(),
         };
         let (res, slices) = (36, 75);
         let l = DVec3::new(-0.6, 0.5, 0.6).normalize();

@@ -134,6 +134,7 @@ fn production_equals_scalar_reference_on_random_scenes() {
             fov_y: rng.range(15.0, 40.0),
             width: rng.int(16, 36),
             height: rng.int(16, 36),
+            up: Default::default(),
         };
         let dir = light_dir(&mut rng, case);
         let light = Light {

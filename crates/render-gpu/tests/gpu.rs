@@ -127,6 +127,7 @@ fn gpu_frames_equal_the_cpu_production_frames_on_random_scenes() {
             fov_y: rng.range(15.0, 40.0),
             width: rng.int(16, 40),
             height: rng.int(16, 40),
+            up: Default::default(),
         };
         let mut dir = DVec3::new(
             rng.range(-1.0, 1.0),

@@ -11,7 +11,57 @@ pub const MAX_ELEVATION: f64 = 89.9;
 /// 19 GiB).
 pub const MAX_IMAGE_SIDE: usize = 16384;
 
-/// An orbit camera around the origin, `+y` up.
+/// The axis the orbit turns about and the view keeps up (`--up`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Up {
+    /// `+x`.
+    PosX,
+    /// `−x`.
+    NegX,
+    /// `+y`: the design's original camera.
+    #[default]
+    PosY,
+    /// `−y`.
+    NegY,
+    /// `+z` (the slice axis: superior in most CT and MRI volumes).
+    PosZ,
+    /// `−z`.
+    NegZ,
+}
+
+impl Up {
+    /// `+x`, `-x`, `+y`, `-y`, `+z` or `-z` (`x` alone is `+x`).
+    pub fn parse(s: &str) -> std::result::Result<Up, String> {
+        match s.trim() {
+            "+x" | "x" => Ok(Up::PosX),
+            "-x" => Ok(Up::NegX),
+            "+y" | "y" => Ok(Up::PosY),
+            "-y" => Ok(Up::NegY),
+            "+z" | "z" => Ok(Up::PosZ),
+            "-z" => Ok(Up::NegZ),
+            w => Err(format!("expected +x, -x, +y, -y, +z or -z, found `{w}`")),
+        }
+    }
+
+    /// The orbit's frame `(A, U, B)`: `U` the up axis, and `A`, `B` the
+    /// axes that `x`, `z` are for `+y` up — the rotation taking `y` to `U`
+    /// by a quarter or half turn about `x` (for `±z`) or `z` (for `±x`,
+    /// `−y`), so `(A, U, B)` is right-handed.
+    pub fn frame(self) -> (DVec3, DVec3, DVec3) {
+        let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
+        match self {
+            Up::PosY => (x, y, z),
+            Up::NegY => (-x, -y, z),
+            Up::PosZ => (x, z, -y),
+            Up::NegZ => (x, -z, y),
+            Up::PosX => (-y, x, z),
+            Up::NegX => (y, -x, z),
+        }
+    }
+}
+
+/// An orbit camera around the origin, about the [`Up`] axis (`+y` by
+/// default).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
     /// Azimuth in degrees; 0 looks down `−z`.
@@ -26,6 +76,8 @@ pub struct Camera {
     pub width: usize,
     /// Image height in pixels.
     pub height: usize,
+    /// The axis the orbit turns about and the view keeps up.
+    pub up: Up,
 }
 
 impl Default for Camera {
@@ -37,6 +89,7 @@ impl Default for Camera {
             fov_y: 30.0,
             width: 512,
             height: 512,
+            up: Up::PosY,
         }
     }
 }
@@ -46,17 +99,28 @@ impl Default for Camera {
 pub struct Basis {
     /// Toward the origin: `f = −(cos el·sin az, sin el, cos el·cos az)`.
     pub f: DVec3,
-    /// `r = normalize(f × (0, 1, 0))`.
+    /// `r = normalize(f × U)`, `U` the up axis (`(0, 1, 0)` by default).
     pub r: DVec3,
     /// `u = r × f`.
     pub u: DVec3,
 }
 
 impl Camera {
-    /// Unit vector from the origin toward the eye.
+    /// Unit vector from the origin toward the eye, in the up axis's frame
+    /// `(A, U, B)` ([`Up::frame`]):
+    /// `cos el·sin az·A + sin el·U + cos el·cos az·B` (for `+y` up,
+    /// `(cos el·sin az, sin el, cos el·cos az)`; the frame's axes are unit
+    /// vectors, so the sum is exactly the permuted, signed components).
     pub fn toward_eye(&self) -> DVec3 {
         let (az, el) = (self.azimuth.to_radians(), self.elevation.to_radians());
-        DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
+        let v = DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
+        match self.up {
+            Up::PosY => v,
+            up => {
+                let (a, u, b) = up.frame();
+                v.x * a + v.y * u + v.z * b
+            }
+        }
     }
 
     /// `eye = d · (cos el·sin az, sin el, cos el·cos az)`.
@@ -67,7 +131,7 @@ impl Camera {
     /// The camera frame.
     pub fn basis(&self) -> Basis {
         let f = -self.toward_eye();
-        let r = f.cross(DVec3::Y).normalize();
+        let r = f.cross(self.up.frame().1).normalize();
         let u = r.cross(f);
         Basis { f, r, u }
     }

@@ -8,7 +8,7 @@ mod camera;
 mod seed_config;
 mod toml_scene;
 
-pub use camera::{Basis, Camera, MAX_ELEVATION, MAX_IMAGE_SIDE};
+pub use camera::{Basis, Camera, Up, MAX_ELEVATION, MAX_IMAGE_SIDE};
 pub use glam::DVec3;
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
@@ -214,6 +214,8 @@ pub struct Overrides {
     pub distance: Option<f64>,
     /// `--fov`
     pub fov: Option<f64>,
+    /// `--up`
+    pub up: Option<Up>,
     /// `--slices`
     pub slices: Option<usize>,
     /// `--shadow-res`
@@ -325,6 +327,7 @@ impl Scene {
         c.elevation = o.elevation.unwrap_or(c.elevation);
         c.distance = o.distance.unwrap_or(c.distance);
         c.fov_y = o.fov.unwrap_or(c.fov_y);
+        c.up = o.up.unwrap_or(c.up);
         if o.slices.is_some() {
             self.render.slices = o.slices;
         }

@@ -50,6 +50,7 @@ struct CameraT {
     elevation: Option<f64>,
     distance: Option<f64>,
     fov: Option<f64>,
+    up: Option<String>,
 }
 
 #[derive(Deserialize, Default)]
@@ -148,6 +149,10 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         elevation: ct.elevation,
         distance: ct.distance,
         fov: ct.fov,
+        up: match &ct.up {
+            Some(u) => Some(crate::Up::parse(u).map_err(|m| err("up", m))?),
+            None => None,
+        },
         slices: r.slices,
         shadow_res: r.shadow_res,
         light,

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use tvr_composite::Compositor;
 use tvr_error::Result;
-use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, MAX_ELEVATION};
+use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, Up, MAX_ELEVATION};
 
 #[derive(Parser)]
 #[command(
@@ -138,6 +138,10 @@ pub struct SceneFlags {
     /// Number of slices [default: ⌈1.5·max dim⌉, or the config's].
     #[arg(long)]
     slices: Option<usize>,
+    /// The axis the orbit turns about and the view keeps up: +x, -x, +y, -y, +z or -z
+    /// (CT and MRI volumes usually have the body's long axis on z) [default: +y].
+    #[arg(long, value_parser = Up::parse, allow_hyphen_values = true)]
+    up: Option<Up>,
     /// Light-buffer (shadow-map) resolution [default: 512, or the config's].
     #[arg(long = "shadow-res")]
     shadow_res: Option<usize>,
@@ -200,6 +204,7 @@ impl SceneFlags {
             elevation,
             distance: self.distance,
             fov: self.fov,
+            up: self.up,
             slices: self.slices,
             shadow_res: self.shadow_res,
             light: match (self.light_camera, self.light_world) {
