@@ -330,6 +330,25 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     await shot('10-light-moved');
   });
 
+  await test('view up +z turns the picture and R resets the orbit', async () => {
+    const p0 = await digest(page);
+    await page.selectOption('#up', '+z');
+    await waitFull(page);
+    assert((await view()).up === '+z', `view up is ${(await view()).up}`);
+    assert(diff(p0, await digest(page)) > 0.5, 'view up +z did not change the picture');
+    await page.evaluate(() => {
+      window.tvr.view.azimuth = 40;
+      window.tvr.view.elevation = 20;
+    });
+    await page.keyboard.press('r');
+    await waitFull(page);
+    const v = await view();
+    assert(v.azimuth === 0 && v.elevation === 0 && v.up === '+z', `after R: ${JSON.stringify(v)}`);
+    await shot('11-view-up-z');
+    await page.selectOption('#up', '+y');
+    await waitFull(page);
+  });
+
   await test('the Save PNG button downloads the frame shown as a 512x512 PNG', async () => {
     const [dl] = await Promise.all([page.waitForEvent('download'), page.click('#save-png')]);
     const file = path.join(OUT, 'saved-frame.png');

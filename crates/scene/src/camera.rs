@@ -43,6 +43,18 @@ impl Up {
         }
     }
 
+    /// The word for this axis, as [`Up::parse`] reads it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Up::PosX => "+x",
+            Up::NegX => "-x",
+            Up::PosY => "+y",
+            Up::NegY => "-y",
+            Up::PosZ => "+z",
+            Up::NegZ => "-z",
+        }
+    }
+
     /// The orbit's frame `(A, U, B)`: `U` the up axis, and `A`, `B` the
     /// axes that `x`, `z` are for `+y` up — the rotation taking `y` to `U`
     /// by a quarter or half turn about `x` (for `±z`) or `z` (for `±x`,

@@ -45,12 +45,30 @@ pub struct View {
     pub scattering: f64,
     /// Background colour in `[0, 1]`.
     pub background: [f64; 3],
+    /// The axis the orbit turns about and the view keeps up: `+x`, `-x`,
+    /// `+y`, `-y`, `+z` or `-z` (a page that does not say keeps `+y`).
+    #[serde(default = "default_up")]
+    pub up: String,
+}
+
+/// The view-up axes the viewer offers.
+pub const UP_AXES: [&str; 6] = ["+x", "-x", "+y", "-y", "+z", "-z"];
+
+fn default_up() -> String {
+    "+y".into()
 }
 
 impl View {
     /// The view with the elevation clamped to ±89.9° and the distance to
     /// [`DISTANCE_RANGE`], or why it cannot be used.
     pub fn checked(mut self) -> Result<View, String> {
+        if !UP_AXES.contains(&self.up.as_str()) {
+            return Err(format!(
+                "view up `{}` is not one of {}",
+                self.up.chars().take(20).collect::<String>(),
+                UP_AXES.join(" ")
+            ));
+        }
         let finite = [
             self.azimuth,
             self.elevation,

@@ -98,6 +98,7 @@
       case 'hello':
         tvr.info = m.info;
         tvr.view = m.view;
+        if (tvr.startDistance === undefined) tvr.startDistance = m.view.distance;
         tvr.curves = m.curves;
         tvr.histogram = m.histogram;
         tvr.preview = m.preview;
@@ -282,6 +283,10 @@
       case 'l':
       case 'L':
         if (!e.repeat) loadCurves();
+        break;
+      case 'r':
+      case 'R':
+        if (!e.repeat) resetView();
         break;
       case '1':
       case '2':
@@ -534,6 +539,7 @@
       sel.appendChild(o);
     }
     sel.value = String(v.shadow_res);
+    $('up').value = v.up || '+y';
     $('background').value = hex(v.background);
     Object.keys(sliders).forEach(showValue);
     setActive(tvr.active);
@@ -551,6 +557,19 @@
     tvr.view.shadow_res = Number(e.target.value);
     sendView(false);
   });
+  $('up').addEventListener('change', (e) => {
+    tvr.view.up = e.target.value;
+    sendView(false);
+  });
+  // Reset view: the orbit's start (azimuth and elevation 0: the up axis up,
+  // looking along the frame's B) at the distance the viewer began with.
+  function resetView() {
+    tvr.view.azimuth = 0;
+    tvr.view.elevation = 0;
+    tvr.view.distance = tvr.startDistance;
+    sendView(false);
+  }
+  $('reset-view').addEventListener('click', resetView);
   $('background').addEventListener('input', (e) => {
     tvr.view.background = unhex(e.target.value);
     sendView(true);

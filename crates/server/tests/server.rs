@@ -66,6 +66,7 @@ fn view() -> View {
         diffuse: 1.0,
         scattering: 0.0,
         background: [0.0; 3],
+        up: "+y".into(),
     }
 }
 

@@ -15,7 +15,7 @@ use std::path::Path;
 use tvr_composite::{Comm, Compositor};
 use tvr_error::{FileError, Result};
 use tvr_frame::{all_gather_f64, all_sum, RankData};
-use tvr_scene::{density_histogram, DVec3, LightDir, Scene, TransferSource};
+use tvr_scene::{density_histogram, DVec3, LightDir, Scene, TransferSource, Up};
 use tvr_server::protocol::{
     curves_from_json, curves_json, CurvesJson, DISTANCE_RANGE, MAX_SLICES, SHADOW_RES_RANGE,
 };
@@ -166,6 +166,7 @@ fn start_view(scene: &Scene, data: &RankData) -> Result<View> {
         diffuse: scene.light.diffuse,
         scattering: scene.light.scattering,
         background: scene.render.background,
+        up: scene.camera.up.name().to_string(),
     };
     view.checked()
         .map_err(|e| FileError::usage(format!("the viewer cannot start with this scene: {e}")))
@@ -222,6 +223,7 @@ fn apply(s: &Settings, base: &Scene, data: &mut RankData) -> Result<Scene> {
     scene.camera.azimuth = v.azimuth;
     scene.camera.elevation = v.elevation;
     scene.camera.distance = v.distance;
+    scene.camera.up = Up::parse(&v.up).map_err(FileError::usage)?;
     scene.render.slices = Some(v.slices);
     scene.render.shadow_res = v.shadow_res;
     scene.render.background = v.background;
@@ -322,6 +324,7 @@ mod tests {
                 diffuse: 0.75,
                 scattering: 0.5,
                 background: [0.0, 0.5, 1.0],
+                up: "+z".into(),
             },
             curves: TransferFunction {
                 curves: [
