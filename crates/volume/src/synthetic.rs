@@ -11,6 +11,7 @@
 //! voxels.
 
 use crate::{FileError, Result, Samples, Volume};
+use rayon::prelude::*;
 use std::path::Path;
 
 /// Lattice hash to `[0, 1)`, deterministic across machines.
@@ -90,16 +91,23 @@ pub(crate) fn synthetic_box(
     let mut v = Vec::new();
     v.try_reserve_exact(n)
         .map_err(|_| FileError::new(name, format!("cannot allocate {n} voxels")))?;
+    v.resize(n, 0u8);
     let [w, h, d] = dims;
-    for k in lo[2]..lo[2] + size[2] {
+    // One z-slice a task on all cores (512×512×1877 took over a minute
+    // on one): each voxel is a pure function of its index.
+    let slice = (size[0] * size[1]).max(1);
+    v.par_chunks_mut(slice).enumerate().for_each(|(dk, out)| {
+        let k = lo[2] + dk;
+        let mut at = 0;
         for j in lo[1]..lo[1] + size[1] {
             for i in lo[0]..lo[0] + size[0] {
                 let p =
                     [(i, w), (j, h), (k, d)].map(|(c, n)| (c as f64 + 0.5) / n as f64 * 2.0 - 1.0);
-                v.push((255.0 * density(p)).round() as u8);
+                out[at] = (255.0 * density(p)).round() as u8;
+                at += 1;
             }
         }
-    }
+    });
     Ok(Samples::U8(v))
 }
 
