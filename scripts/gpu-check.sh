@@ -4,12 +4,14 @@
 # difference of one frame, for the seed's CT head and two large synthetic
 # volumes at 512² and 1024².
 #
-#   scripts/gpu-check.sh [--quick] [--tvr PATH] [--data DIR]
+#   scripts/gpu-check.sh [--quick] [--tvr PATH] [--data DIR] [--loader DIR]
 #
 # Runs where nothing can be installed: it uses a tvr binary built elsewhere
-# (--tvr, default target/release/tvr) and whatever Vulkan loader and driver
-# the machine or the caller provides (for a carried loader, unpack it and
-# set LD_LIBRARY_PATH / VK_DRIVER_FILES before calling). --data is the
+# (--tvr, default target/release/tvr) and the machine's Vulkan loader and
+# driver, or with --loader DIR the Debian packages carried in DIR (e.g.
+# `apt-get download libvulkan1`), unpacked into / first; where the NVIDIA
+# driver's ICD file is at /usr/local/nvidia/share/vulkan/icd.d/, it is
+# named in VK_DRIVER_FILES unless that is set. --data is the
 # folder holding seed_format/cthead (default $TVR_DATA, else ../shared/data;
 # the row is left out without it). --quick: small volumes and images, few
 # frames, the same code path (what the tests run on lavapipe). Needs
@@ -19,15 +21,23 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 quick=0
 tvr=$root/target/release/tvr
 data=${TVR_DATA:-$root/../shared/data}
+loader=
 while [ $# -gt 0 ]; do
     case $1 in
         --quick) quick=1 ;;
         --tvr) tvr=$2; shift ;;
         --data) data=$2; shift ;;
-        *) echo "usage: gpu-check.sh [--quick] [--tvr PATH] [--data DIR]" >&2; exit 2 ;;
+        --loader) loader=$2; shift ;;
+        *) echo "usage: gpu-check.sh [--quick] [--tvr PATH] [--data DIR] [--loader DIR]" >&2; exit 2 ;;
     esac
     shift
 done
+if [ -n "$loader" ]; then
+    for f in "$loader"/*.deb; do [ -f "$f" ] && dpkg -x "$f" /; done
+    ldconfig 2>/dev/null || true
+fi
+nv=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+[ -z "${VK_DRIVER_FILES:-}" ] && [ -f "$nv" ] && export VK_DRIVER_FILES=$nv
 [ -x "$tvr" ] || { echo "gpu-check: no tvr binary at $tvr (build it: cargo build --release -p tvr)" >&2; exit 2; }
 command -v python3 >/dev/null || { echo "gpu-check: python3 is needed to read the results" >&2; exit 2; }
 export LP_NUM_THREADS=${LP_NUM_THREADS:-$(nproc)}
