@@ -53,30 +53,9 @@ impl Classifier {
                 xs.partition_point(|&x| x <= d).saturating_sub(1) as u16
             })
             .collect();
-        // Runs of consecutive points of zero opacity: between two such
-        // points the slope is 0, so A evaluates to 0 exactly; below the
-        // first point A is the first point's, beyond the last the last's.
-        let mut zero: Vec<(f64, f64)> = Vec::new();
-        let last = xs.len() - 1;
-        let mut j = 0;
-        while j <= last {
-            if base[j][3] != 0.0 {
-                j += 1;
-                continue;
-            }
-            let first = j;
-            while j < last && base[j + 1][3] == 0.0 {
-                j += 1;
-            }
-            let lo = if first == 0 {
-                f64::NEG_INFINITY
-            } else {
-                xs[first]
-            };
-            let hi = if j == last { f64::INFINITY } else { xs[j] };
-            zero.push((lo, hi));
-            j += 1;
-        }
+        // Where A is exactly 0 (the alpha curve's own runs of zero points;
+        // the other curves' points inside a run change nothing).
+        let zero = tf.curves[3].zero_runs();
         Classifier {
             xs,
             base,

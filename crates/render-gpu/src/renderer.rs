@@ -206,16 +206,6 @@ fn brick_ranges(d: &tvr_volume::Densities) -> ([usize; 3], Vec<(f32, f32)>) {
     (nb, out)
 }
 
-/// Whether the curve is 0 over all of `[lo, hi]`: at both ends and at
-/// every point between (it is linear between points).
-fn transparent(c: &tvr_transfer::Curve, lo: f64, hi: f64) -> bool {
-    c.eval(lo) == 0.0
-        && c.eval(hi) == 0.0
-        && c.points()
-            .iter()
-            .all(|&(x, y)| x <= lo || x >= hi || y == 0.0)
-}
-
 /// The GPU half-angle renderer of one region.
 #[derive(Debug)]
 pub struct GpuRenderer {
@@ -594,11 +584,14 @@ impl GpuRenderer {
             ],
             levels: [(1.0 / volume.levels) as f32, 0.0, 0.0, 0.0],
         };
-        let alpha = &job.transfer.curves[3];
+        let zero = job.transfer.curves[3].zero_runs();
         let empty_bricks: Vec<u32> = volume
             .ranges
             .iter()
-            .map(|&(lo, hi)| transparent(alpha, lo as f64, hi as f64) as u32)
+            .map(|&(lo, hi)| {
+                let (lo, hi) = (f64::from(lo), f64::from(hi));
+                zero.iter().any(|&(a, b)| a <= lo && hi <= b) as u32
+            })
             .collect();
         let u = wgpu::BufferUsages::UNIFORM;
         let s = wgpu::BufferUsages::STORAGE;

@@ -54,6 +54,38 @@ impl Curve {
         &self.points
     }
 
+    /// The ranges `[a, b]` of density where the curve is exactly 0: each run
+    /// of consecutive control points with `y = 0` (linear between them),
+    /// open to `−∞`/`+∞` where the run holds the first/last point (the
+    /// curve is constant beyond its ends). A range `[lo, hi]` lies where
+    /// the curve is 0 iff some run holds it: the empty-space test of every
+    /// renderer, in two compares a run.
+    pub fn zero_runs(&self) -> Vec<(f64, f64)> {
+        let p = &self.points;
+        let last = p.len() - 1;
+        let mut runs = Vec::new();
+        let mut j = 0;
+        while j <= last {
+            if p[j].1 != 0.0 {
+                j += 1;
+                continue;
+            }
+            let first = j;
+            while j < last && p[j + 1].1 == 0.0 {
+                j += 1;
+            }
+            let lo = if first == 0 {
+                f64::NEG_INFINITY
+            } else {
+                p[first].0
+            };
+            let hi = if j == last { f64::INFINITY } else { p[j].0 };
+            runs.push((lo, hi));
+            j += 1;
+        }
+        runs
+    }
+
     /// The curve's value at density `d`:
     /// `y_i + (y_{i+1} − y_i)·(d − x_i)/(x_{i+1} − x_i)` on `[x_i, x_{i+1}]`,
     /// `y_0` below `x_0`, `y_last` above `x_last`.
