@@ -7,31 +7,16 @@ use tvr_frame::{cancel_frame, clear_cancel, Held, Job, Region, RegionRenderer, S
 use tvr_render_cpu::{CpuRenderer, Options};
 use tvr_scene::{Camera, Light};
 use tvr_slicing::Plan;
-use tvr_transfer::{Curve, TransferFunction};
-use tvr_volume::Densities;
 
 #[test]
 fn a_cancelled_frame_returns_between_blocks() {
     let n = 64;
-    let vol = Densities {
-        dims: [n; 3],
-        data: (0..n * n * n)
-            .map(|i| ((i * 7919) % 251) as f32 / 250.0)
-            .collect(),
-    };
+    let (vol, tf) = tvr_testdata::kit::dense_scene(n);
     let held = Held {
         densities: vol,
         origin: [0; 3],
         global: [n; 3],
         range: (0.0, 1.0),
-    };
-    let tf = TransferFunction {
-        curves: [
-            Curve::constant(1.0),
-            Curve::constant(0.8),
-            Curve::constant(0.6),
-            Curve::constant(0.02),
-        ],
     };
     let camera = Camera {
         width: 512,

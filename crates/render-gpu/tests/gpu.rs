@@ -10,7 +10,7 @@
 //! scripts/setup.sh installs) will do. Without one the tests say they were
 //! skipped, except under CI=true, where that is a failure.
 
-use tvr_composite::{Image, Rect};
+use tvr_composite::Image;
 use tvr_frame::{Held, Job, Layout, Region, RegionRenderer, Shading};
 use tvr_render_cpu::{CpuRenderer, Options};
 use tvr_render_gpu::{open, GpuRenderer, VolumeFormat, Want};
@@ -308,12 +308,6 @@ fn a_volume_too_big_for_the_adapter_is_one_clear_error() {
     ] {
         assert!(e.contains(want), "{e:?} lacks {want:?}");
     }
-    let _ = Rect {
-        x: 0,
-        y: 0,
-        w: 0,
-        h: 0,
-    };
 }
 
 /// Empty-space skipping is exact and skips: on a volume that is empty but

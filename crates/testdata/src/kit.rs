@@ -41,6 +41,27 @@ pub fn random_curve(rng: &mut Rng, max_y: f64, most: usize) -> Curve {
         .expect("increasing x in [0, 1)")
 }
 
+/// An `n³` volume of dense pseudo-random densities in `[0, 1]` and
+/// constant faint curves: nothing to skip or terminate, so a frame's work
+/// grows with its slices (for tests that need a long frame).
+pub fn dense_scene(n: usize) -> (Densities, tvr_transfer::TransferFunction) {
+    let vol = Densities {
+        dims: [n; 3],
+        data: (0..n * n * n)
+            .map(|i| ((i * 7919) % 251) as f32 / 250.0)
+            .collect(),
+    };
+    let tf = tvr_transfer::TransferFunction {
+        curves: [
+            Curve::constant(1.0),
+            Curve::constant(0.8),
+            Curve::constant(0.6),
+            Curve::constant(0.02),
+        ],
+    };
+    (vol, tf)
+}
+
 /// The voxels `[lo, hi)` of `d`, as one rank holds them.
 pub fn crop(d: &Densities, lo: [usize; 3], hi: [usize; 3]) -> Densities {
     let dims = std::array::from_fn(|a| hi[a] - lo[a]);
