@@ -397,7 +397,7 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     assert((await status(URL_)) === 200, 'the server stopped answering HTTP');
   });
 
-  await test('reloading the page gets the current view and curves back from the server', async () => {
+  await test('reloading the page keeps its own view and gets the shared curves back from the server', async () => {
     const v0 = await view();
     const c0 = await curves();
     await page.reload();
@@ -406,6 +406,49 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     assert(close(v1.azimuth, v0.azimuth, 1e-9) && close(v1.distance, v0.distance, 1e-9), `view ${JSON.stringify(v1)} vs ${JSON.stringify(v0)}`);
     assert(JSON.stringify(await curves()) === JSON.stringify(c0), 'curves differ after reload');
     await shot('11-reloaded');
+  });
+
+  await test('a second page is a viewer of its own: its own camera, the curves shared both ways', async () => {
+    const other = await browser.context.newPage();
+    other.on('pageerror', (e) => errors.push(String(e)));
+    await other.goto(URL_);
+    await waitFull(other);
+    const v0 = await view();
+    // The new page starts at the scene's start view, not this page's.
+    const ov = await other.evaluate(() => Object.assign({}, window.tvr.view));
+    assert(close(ov.azimuth, 0, 1e-9), `the second page started at azimuth ${ov.azimuth}`);
+    // It turns its camera: this page keeps its own, and gets no frame of the other's.
+    const shown0 = await page.evaluate(() => window.tvr.frames.length);
+    await other.evaluate(() => {
+      window.tvr.view.azimuth = 200;
+    });
+    await other.keyboard.press('w');
+    const of = await waitFull(other);
+    assert(close(of.azimuth, 200, 1e-9), `the second page shows azimuth ${of.azimuth}`);
+    await sleep(300);
+    const mine = await page.evaluate((n) => window.tvr.frames.slice(n), shown0);
+    assert(mine.every((f) => close(f.azimuth, v0.azimuth, 1e-9)), `this page got frames of the other's camera: ${mine.map((f) => f.azimuth)}`);
+    // It edits the curves: this page is told, shows them, and its picture changes at its own camera.
+    const c0 = await curves();
+    const p0 = await digest(page);
+    const n0 = await page.evaluate(() => window.tvr.curvesChanged || 0);
+    // (The pages share one layout: this page's curve box is the other's.)
+    await other.keyboard.press('4');
+    const [x, y] = await toPage(P[0], P[1]);
+    await other.mouse.click(x, y);
+    await page.waitForFunction((n) => (window.tvr.curvesChanged || 0) > n, n0, { timeout: 10000 });
+    const c1 = await curves();
+    const oc = await other.evaluate(() => JSON.parse(JSON.stringify(window.tvr.curves)));
+    assert(JSON.stringify(c1) === JSON.stringify(oc), `the pages' curves differ: ${JSON.stringify(c1[3])} vs ${JSON.stringify(oc[3])}`);
+    assert(JSON.stringify(c1) !== JSON.stringify(c0), 'the curves did not change here');
+    await page.waitForFunction(() => window.tvr.shown && window.tvr.shown.quality === 'full' && window.tvr.frames.length > 0, null, { timeout: 30000 });
+    await sleep(1500);
+    const f = await page.evaluate(() => window.tvr.shown);
+    assert(close(f.azimuth, v0.azimuth, 1e-9), `this page's frame is at azimuth ${f.azimuth}`);
+    const dd = diff(p0, await digest(page));
+    assert(dd > 1, `this page's picture did not change with the other's curves (mean |Δ| ${dd.toFixed(2)})`);
+    await shot('12-curves-from-another-viewer');
+    await other.close();
   });
 
   await test('no script errors on the page', async () => {

@@ -7,7 +7,7 @@
 use crate::curves::names;
 use crate::protocol::{self, curves_json, Command, ServerMessage, MAX_MESSAGE_BYTES};
 use crate::{CurveStore, Info, PreviewPolicy, Shared};
-use axum::body::{Body, Bytes};
+use axum::body::Body;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
@@ -18,7 +18,7 @@ use axum::Router;
 use futures_util::{SinkExt, StreamExt};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
-use tokio::sync::{mpsc, watch};
+use tokio::sync::mpsc;
 
 const INDEX_HTML: &str = include_str!("../static/index.html");
 const APP_JS: &str = include_str!("../static/app.js");
@@ -34,7 +34,6 @@ static CONNECTIONS: AtomicUsize = AtomicUsize::new(0);
 pub(crate) struct App {
     pub token: String,
     pub shared: Arc<Shared>,
-    pub frames: watch::Sender<Option<Bytes>>,
     pub info: Arc<Info>,
     pub histogram: Arc<Vec<u64>>,
     pub store: Arc<CurveStore>,
@@ -147,23 +146,23 @@ fn json(m: &ServerMessage) -> Message {
     )
 }
 
-/// One page: a hello, then frames as they come (newest only) and answers
-/// to its messages; its messages are read until it goes.
+/// One page, one viewer: a hello, then its frames as they come (newest
+/// only), the curves when another viewer changes them, and answers to its
+/// messages; its messages are read until it goes.
 async fn connection(socket: WebSocket, app: App) {
     let (mut sink, mut stream) = socket.split();
-    let hello = {
-        let st = app.shared.lock();
-        json(&ServerMessage::Hello {
-            info: &app.info,
-            view: &st.pending.view,
-            curves: curves_json(&st.pending.curves),
-            histogram: &app.histogram,
-            preview: app.preview,
-        })
-    };
+    let (viewer, mut frames, view, curves) = app.shared.join();
+    let hello = json(&ServerMessage::Hello {
+        info: &app.info,
+        view: &view,
+        curves: curves_json(&curves),
+        histogram: &app.histogram,
+        preview: app.preview,
+    });
     let (reply, mut replies) = mpsc::channel::<Message>(16);
-    let mut frames = app.frames.subscribe();
-    frames.mark_changed();
+    let mut curves_changed = app.shared.curves_changed.subscribe();
+    curves_changed.mark_unchanged();
+    let shared = app.shared.clone();
     let writer = tokio::spawn(async move {
         if sink.send(hello).await.is_err() {
             return;
@@ -175,6 +174,22 @@ async fn connection(socket: WebSocket, app: App) {
                     Some(m) => if sink.send(m).await.is_err() { return },
                     None => return,
                 },
+                r = curves_changed.changed() => {
+                    if r.is_err() {
+                        return;
+                    }
+                    let (_, by) = *curves_changed.borrow_and_update();
+                    if by != viewer {
+                        let curves = curves_json(&shared.lock().curves);
+                        let m = json(&ServerMessage::CurvesChanged {
+                            curves,
+                            message: "the curves were changed in another viewer".into(),
+                        });
+                        if sink.send(m).await.is_err() {
+                            return;
+                        }
+                    }
+                }
                 r = frames.changed() => {
                     if r.is_err() {
                         return;
@@ -191,7 +206,7 @@ async fn connection(socket: WebSocket, app: App) {
     });
     while let Some(msg) = stream.next().await {
         match msg {
-            Ok(Message::Text(t)) => handle(t.as_str(), &app, &reply).await,
+            Ok(Message::Text(t)) => handle(t.as_str(), viewer, &app, &reply).await,
             Ok(Message::Binary(b)) => app
                 .shared
                 .log_malformed(&format!("a binary message of {} bytes", b.len())),
@@ -203,10 +218,11 @@ async fn connection(socket: WebSocket, app: App) {
             }
         }
     }
+    app.shared.leave(viewer);
     writer.abort();
 }
 
-async fn handle(text: &str, app: &App, reply: &mpsc::Sender<Message>) {
+async fn handle(text: &str, viewer: u64, app: &App, reply: &mpsc::Sender<Message>) {
     let cmd = match protocol::parse_command(text) {
         Ok(c) => c,
         Err(e) => {
@@ -223,7 +239,16 @@ async fn handle(text: &str, app: &App, reply: &mpsc::Sender<Message>) {
             preview,
             view,
             curves,
-        } => app.shared.submit(seq, preview, view, curves),
+        } => {
+            // Another viewer's frame in progress gives way after a while.
+            if let Some((id, at)) = app.shared.submit(viewer, seq, preview, view, curves) {
+                let shared = app.shared.clone();
+                tokio::spawn(async move {
+                    tokio::time::sleep_until(at.into()).await;
+                    shared.cancel_if_still(id);
+                });
+            }
+        }
         Command::Save(tf) => {
             let store = app.store.clone();
             let done = tokio::task::spawn_blocking(move || store.save(&tf)).await;

@@ -162,8 +162,10 @@ pub enum ClientMessage {
         preview: bool,
         /// The camera, light and settings.
         view: View,
-        /// The four curves.
-        curves: CurvesJson,
+        /// The four curves, when this page edited them (they are shared by
+        /// every viewer); absent, the shared curves are used.
+        #[serde(default)]
+        curves: Option<CurvesJson>,
     },
     /// Save these curves into the scene's curve files (`P`).
     Save {
@@ -186,8 +188,8 @@ pub enum Command {
         preview: bool,
         /// The checked view.
         view: View,
-        /// The checked curves.
-        curves: TransferFunction,
+        /// The checked curves, when the page edited them.
+        curves: Option<TransferFunction>,
     },
     /// Save curves.
     Save(TransferFunction),
@@ -214,7 +216,7 @@ pub fn parse_command(text: &str) -> Result<Command, String> {
             seq,
             preview,
             view: view.checked()?,
-            curves: curves_from_json(&curves)?,
+            curves: curves.as_ref().map(curves_from_json).transpose()?,
         },
         ClientMessage::Save { curves } => Command::Save(curves_from_json(&curves)?),
         ClientMessage::Load {} => Command::Load,
@@ -258,6 +260,15 @@ pub enum ServerMessage<'a> {
         /// Reduced-quality settings while input goes on.
         preview: PreviewPolicy,
     },
+    /// The shared curves, changed by another viewer: the page shows them
+    /// (its frame follows from the server unasked).
+    #[serde(rename = "curves_changed")]
+    CurvesChanged {
+        /// The four curves.
+        curves: CurvesJson,
+        /// What happened.
+        message: String,
+    },
     /// Curves for the page to use (after `L`).
     Curves {
         /// The four curves.
@@ -294,6 +305,10 @@ pub struct PreviewPolicy {
     /// milliseconds, input is answered at full quality too (a renderer
     /// that keeps up needs no preview); `None`: always previews.
     pub full_when_under_ms: Option<f64>,
+    /// A frame estimated to take longer than this (milliseconds, from the
+    /// last frame's cost, see [`crate::budget`]) is rendered with fewer
+    /// slices and a smaller light buffer, and says so in its header.
+    pub max_frame_ms: f64,
 }
 
 impl Default for PreviewPolicy {
@@ -304,6 +319,7 @@ impl Default for PreviewPolicy {
             shadow_divisor: 4,
             idle_ms: 600,
             full_when_under_ms: None,
+            max_frame_ms: 5000.0,
         }
     }
 }
@@ -371,6 +387,10 @@ pub struct FrameHeader {
     pub encode_ms: f64,
     /// Ranks rendering.
     pub ranks: usize,
+    /// Why this frame has fewer slices or a smaller light buffer than
+    /// asked (the work bound), or empty.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub note: String,
 }
 
 /// A binary frame message.
@@ -423,7 +443,16 @@ mod tests {
         };
         assert_eq!((seq, preview), (7, true));
         assert_eq!(view.elevation, MAX_ELEVATION);
-        assert_eq!(curves.curves[2].points().len(), 3);
+        assert_eq!(curves.unwrap().curves[2].points().len(), 3);
+        // Without curves: the shared ones stay.
+        let text = format!(
+            r#"{{"type":"view","seq":8,"preview":false,"view":{}}}"#,
+            view_json()
+        );
+        assert!(matches!(
+            parse_command(&text),
+            Ok(Command::Render { curves: None, .. })
+        ));
     }
 
     #[test]
@@ -497,6 +526,7 @@ mod tests {
             composite_ms: 0.5,
             encode_ms: 0.25,
             ranks: 1,
+            note: String::new(),
         };
         let m = frame_message(&h, b"IMG");
         let (back, img) = split_frame_message(&m).unwrap();

@@ -6,8 +6,11 @@
 // or adds one, dragging moves it, the right button deletes it; P saves the
 // curves into the scene's curve files, L loads the last saved ones.
 //
-// Every change sends the whole state (view and curves) to the server, which
-// renders only the newest; `preview: true` while input goes on (reduced
+// Every change sends this page's view to the server, with the curves when
+// this page has edited them (the curves are shared by every page viewing
+// the scene: an edit elsewhere arrives as `curves_changed`, and the server
+// renders this page's view with them unasked). The server renders only the
+// newest view of each page; `preview: true` while input goes on (reduced
 // quality), `false` when it ends (the button or key is released, the wheel
 // has been quiet for 150 ms, a slider is let go). Frames arrive as binary messages: a u32
 // header length, a JSON header, then a JPEG (preview) or PNG (full) image.
@@ -84,35 +87,77 @@
     return false;
   }
 
+  // The curves have changed here since they were last sent.
+  let curvesEdited = false;
+  const edited = () => {
+    curvesEdited = true;
+  };
+
   function sendView(preview) {
     if (!tvr.view) return;
     tvr.seq += 1;
     tvr.lastInput = { seq: tvr.seq, t: performance.now(), preview };
     tvr.inputs.push(tvr.lastInput);
     if (tvr.inputs.length > MAX_LOG) tvr.inputs.splice(0, tvr.inputs.length - MAX_LOG);
-    send({ type: 'view', seq: tvr.seq, preview, view: tvr.view, curves: tvr.curves });
+    const m = { type: 'view', seq: tvr.seq, preview, view: tvr.view };
+    if (curvesEdited) m.curves = tvr.curves;
+    if (send(m)) curvesEdited = false;
+    remember();
+  }
+
+  // This tab's view survives a reload (another tab is another viewer and
+  // starts at the scene's start view).
+  const viewKey = () => `tvr.view:${tvr.info.scene}:${tvr.info.dims.join('x')}`;
+  function remember() {
+    try {
+      sessionStorage.setItem(viewKey(), JSON.stringify(tvr.view));
+    } catch (e) {
+      // Storage refused (private mode, quota): a reload starts afresh.
+    }
+  }
+  function recalled() {
+    try {
+      const v = JSON.parse(sessionStorage.getItem(viewKey()) || 'null');
+      return v && typeof v === 'object' && typeof v.azimuth === 'number' ? v : null;
+    } catch (e) {
+      return null;
+    }
   }
 
   function onText(m) {
     switch (m.type) {
-      case 'hello':
+      case 'hello': {
+        // After a reconnection or a reload this page keeps its own view.
         tvr.info = m.info;
-        tvr.view = m.view;
+        const kept = tvr.view || recalled();
+        const again = kept !== null;
+        tvr.view = again ? Object.assign({}, m.view, kept) : m.view;
         if (tvr.startDistance === undefined) tvr.startDistance = m.view.distance;
         tvr.curves = m.curves;
+        curvesEdited = false;
         tvr.histogram = m.histogram;
         tvr.preview = m.preview;
         tvr.selected = -1;
         layout();
         syncControls();
         drawCurves();
+        if (again) sendView(false);
         break;
+      }
       case 'curves':
         tvr.curves = m.curves;
         tvr.selected = -1;
         tvr.loaded += 1;
         drawCurves();
+        edited();
         sendView(false);
+        say(m.message);
+        break;
+      case 'curves_changed':
+        tvr.curves = m.curves;
+        tvr.selected = -1;
+        tvr.curvesChanged = (tvr.curvesChanged || 0) + 1;
+        drawCurves();
         say(m.message);
         break;
       case 'saved':
@@ -190,7 +235,8 @@
       `${fps().toFixed(1)} fps · ${h.slices} slices · ${ranks} · ` +
       `render ${h.render_ms.toFixed(1)} ms / composite ${h.composite_ms.toFixed(1)} ms / ` +
       `encode ${h.encode_ms.toFixed(1)} ms · ${h.quality} ${h.width}×${h.height} · ` +
-      `${tvr.info.backend}`;
+      `${tvr.info.backend}` +
+      (h.note ? ` · ${h.note}` : '');
   }
   setInterval(updateStatus, 500);
 
@@ -376,6 +422,7 @@
         if (i >= 0) {
           tvr.selected = i;
           changed = true;
+          edited();
         } else {
           tvr.selected = n.i;
         }
@@ -394,6 +441,7 @@
       }
       pts.splice(i, 1);
       tvr.selected = -1;
+      edited();
       drawCurves();
       sendView(false);
     }
@@ -404,6 +452,7 @@
     const [x, y] = fromPx(px, py);
     movePoint(tvr.selected, x, y);
     curveDrag.changed = true;
+    edited();
     drawCurves();
     sendView(true);
   });

@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 use tvr_server::protocol::split_frame_message;
 use tvr_server::{
-    Backend, Config, CurveStore, FrameHeader, Info, PreviewPolicy, Quality, Rendered, Request,
-    Server, View,
+    Backend, CancelHook, Config, CurveStore, FrameHeader, Info, PreviewPolicy, Quality, Rendered,
+    Request, Server, View,
 };
 use tvr_transfer::{Curve, TransferFunction};
 
@@ -35,7 +35,7 @@ impl Backend for Fake {
         } else {
             self.delay
         };
-        self.cancelled.store(false, Ordering::SeqCst);
+        // (The server clears the switch before each frame.)
         let t = Instant::now();
         while t.elapsed() < delay {
             if self.cancelled.load(Ordering::SeqCst) {
@@ -102,6 +102,7 @@ fn start_with(
     let dir = temp_dir(name);
     let cancelled = Arc::new(AtomicBool::new(false));
     let hook = cancelled.clone();
+    let clear = cancelled.clone();
     let config = Config {
         bind: "127.0.0.1".parse().unwrap(),
         port: 0,
@@ -126,7 +127,10 @@ fn start_with(
             ..PreviewPolicy::default()
         },
         handle_signals: false,
-        cancel: Some(Arc::new(move || hook.store(true, Ordering::SeqCst))),
+        cancel: Some(CancelHook {
+            cancel: Arc::new(move || hook.store(true, Ordering::SeqCst)),
+            clear: Arc::new(move || clear.store(false, Ordering::SeqCst)),
+        }),
     };
     let server = Arc::new(Server::start(config).unwrap());
     let log = Arc::new(Mutex::new(Vec::new()));
@@ -445,8 +449,188 @@ fn malformed_messages_are_ignored_and_the_connection_goes_on() {
             end.is_ok(),
             "the oversized message did not end the connection"
         );
+        // A new viewer starts at the start view, not another's.
         let (mut ws2, hello) = connect(&s).await;
-        assert_eq!(hello["view"]["azimuth"], 77.0);
-        frame(&mut ws2).await;
+        assert_eq!(hello["view"]["azimuth"], 0.0);
+        let (h, _) = frame(&mut ws2).await;
+        assert_eq!((h.input, h.azimuth), (0, 0.0));
     });
+}
+
+/// A view message without curves: the shared curves stay.
+fn view_only(seq: u64, preview: bool, azimuth: f64) -> Message {
+    let mut v = view();
+    v.azimuth = azimuth;
+    Message::Text(
+        serde_json::json!({ "type": "view", "seq": seq, "preview": preview, "view": v })
+            .to_string()
+            .into(),
+    )
+}
+
+/// The next frame whose input is `input`, skipping older ones.
+async fn frame_of(ws: &mut Ws, input: u64) -> FrameHeader {
+    loop {
+        let (h, _) = frame(ws).await;
+        if h.input == input {
+            return h;
+        }
+        assert!(h.input < input, "frame of input {} after {input}", h.input);
+    }
+}
+
+/// Two pages are two viewers: each its own camera, its own frames, and
+/// its own sequence numbers in them; the curves are shared.
+#[test]
+fn each_viewer_has_its_own_view_and_frames() {
+    let (s, log, _) = start("viewers", 5);
+    rt().block_on(async {
+        let (mut a, _) = connect(&s).await;
+        let (mut b, hello_b) = connect(&s).await;
+        assert_eq!(hello_b["view"]["azimuth"], 0.0);
+        frame_of(&mut a, 0).await;
+        frame_of(&mut b, 0).await;
+        for i in 1..=5u64 {
+            a.send(view_only(i, false, 40.0 + i as f64)).await.unwrap();
+            b.send(view_only(100 + i, false, 70.0 + i as f64))
+                .await
+                .unwrap();
+        }
+        // Each page sees its own newest view, with its own numbers; no
+        // frame of the other's view ever reaches it.
+        let mut seen_a = Vec::new();
+        loop {
+            let (h, _) = frame(&mut a).await;
+            seen_a.push((h.input, h.azimuth));
+            if h.input == 5 {
+                break;
+            }
+        }
+        let mut seen_b = Vec::new();
+        loop {
+            let (h, _) = frame(&mut b).await;
+            seen_b.push((h.input, h.azimuth));
+            if h.input == 105 {
+                break;
+            }
+        }
+        assert!(
+            seen_a
+                .iter()
+                .all(|&(i, az)| i <= 5 && (i == 0 || az == 40.0 + i as f64)),
+            "{seen_a:?}"
+        );
+        assert!(
+            seen_b
+                .iter()
+                .all(|&(i, az)| i == 0
+                    || ((101..=105).contains(&i) && az == 70.0 + (i - 100) as f64)),
+            "{seen_b:?}"
+        );
+        assert_eq!(seen_a.last(), Some(&(5, 45.0)));
+        assert_eq!(seen_b.last(), Some(&(105, 75.0)));
+        // Both views were rendered, neither replaced the other.
+        let l = log.lock().unwrap();
+        assert!(l.iter().any(|r| r.view.azimuth == 45.0));
+        assert!(l.iter().any(|r| r.view.azimuth == 75.0));
+    });
+    s.stop();
+}
+
+/// A curve edit in one viewer reaches the other: it is told the new
+/// curves, and gets a frame of its own view rendered with them.
+#[test]
+fn curve_edits_are_pushed_to_every_viewer() {
+    let (s, log, _) = start("shared-curves", 5);
+    rt().block_on(async {
+        let (mut a, _) = connect(&s).await;
+        let (mut b, _) = connect(&s).await;
+        b.send(view_only(1, false, 70.0)).await.unwrap();
+        frame_of(&mut b, 1).await;
+        frame_of(&mut a, 0).await;
+        // A edits the alpha curve (its top to 0.9).
+        a.send(view_msg(1, false, 40.0, 0.9)).await.unwrap();
+        let m = reply(&mut b).await;
+        assert_eq!(m["type"], "curves_changed", "{m}");
+        assert_eq!(m["curves"][3][1], serde_json::json!([1.0, 0.9]));
+        // B's next frame answers its own input 1, at its own camera.
+        let h = frame_of(&mut b, 1).await;
+        assert_eq!(h.azimuth, 70.0);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            let done = log
+                .lock()
+                .unwrap()
+                .iter()
+                .any(|r| r.view.azimuth == 70.0 && r.curves.curves[3].eval(1.0) == 0.9);
+            if done {
+                break;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "B was not rendered with A's curves"
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        // The editor is not told its own edit.
+        a.send(Message::Text(r#"{"type":"load"}"#.into()))
+            .await
+            .unwrap();
+        assert_eq!(reply(&mut a).await["type"], "curves");
+        // Views without curves keep the shared ones.
+        b.send(view_only(2, false, 71.0)).await.unwrap();
+        frame_of(&mut b, 2).await;
+        let last = log.lock().unwrap().last().unwrap().clone();
+        assert_eq!(last.curves.curves[3].eval(1.0), 0.9);
+    });
+    s.stop();
+}
+
+/// One viewer's huge frame does not hold another's: it gives way within
+/// [`tvr_server::SHARE_MS`], and the other view is answered within 2 s.
+#[test]
+fn another_viewers_huge_frame_gives_way() {
+    let (s, _, _) = start("share", 5);
+    rt().block_on(async {
+        let (mut a, _) = connect(&s).await;
+        let (mut b, _) = connect(&s).await;
+        frame_of(&mut a, 0).await;
+        frame_of(&mut b, 0).await;
+        a.send(view_only(1, false, 123.0)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let t = Instant::now();
+        b.send(view_only(1, false, 40.0)).await.unwrap();
+        let h = frame_of(&mut b, 1).await;
+        assert_eq!(h.azimuth, 40.0);
+        assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+    });
+    s.stop();
+}
+
+/// A view the page accepts but that would take minutes (8192 slices, a
+/// 4096² light buffer, scattering 10) is rendered within the work bound,
+/// and its frame says so.
+#[test]
+fn a_frame_beyond_the_work_bound_is_reduced_and_says_so() {
+    let (s, log, _) = start("bound", 5);
+    rt().block_on(async {
+        let (mut ws, _) = connect(&s).await;
+        frame_of(&mut ws, 0).await;
+        let mut v = view();
+        v.slices = 8192;
+        v.shadow_res = 4096;
+        v.scattering = 10.0;
+        let m = serde_json::json!({ "type": "view", "seq": 1, "preview": false, "view": v });
+        ws.send(Message::Text(m.to_string().into())).await.unwrap();
+        let h = frame_of(&mut ws, 1).await;
+        assert!(h.shadow_res < 4096, "{h:?}");
+        assert!(h.note.contains("8192 slices"), "{}", h.note);
+        let r = log.lock().unwrap().last().unwrap().clone();
+        assert_eq!((r.view.slices, r.view.shadow_res), (h.slices, h.shadow_res));
+        // A normal view is rendered as asked, with no note.
+        ws.send(view_only(2, false, 10.0)).await.unwrap();
+        let h = frame_of(&mut ws, 2).await;
+        assert_eq!((h.slices, h.shadow_res, h.note.as_str()), (100, 256, ""));
+    });
+    s.stop();
 }

@@ -96,8 +96,10 @@ pub fn run(
         handle_signals: comm.size() == 1,
         // One process abandons a frame for newer input; under mpirun the
         // other ranks could not be told mid-frame, so every frame ends.
-        cancel: (comm.size() == 1)
-            .then(|| std::sync::Arc::new(tvr_frame::cancel_frame) as tvr_server::CancelHook),
+        cancel: (comm.size() == 1).then(|| tvr_server::CancelHook {
+            cancel: std::sync::Arc::new(tvr_frame::cancel_frame),
+            clear: std::sync::Arc::new(tvr_frame::clear_cancel),
+        }),
     };
     let server = match Server::start(config) {
         Ok(s) => s,
@@ -249,8 +251,7 @@ struct Root<'a> {
 
 impl Backend for Root<'_> {
     fn render(&mut self, r: &Request) -> std::result::Result<Option<Rendered>, String> {
-        // This frame is to be finished unless newer input comes.
-        tvr_frame::clear_cancel();
+        // (The server has armed the cancel switch for this frame.)
         let msg = encode(r);
         // Rank 0 renders what the others decode, to the last bit.
         let s = decode(&msg).ok_or("the frame's settings do not encode")?;

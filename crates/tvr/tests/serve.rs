@@ -1,65 +1,132 @@
 //! `tvr serve` ends within 2 s of SIGTERM even while a long frame is being
 //! rendered (it used to finish the frame first: minutes at the largest
-//! settings the page accepts).
+//! settings the page accepts), in one process and under `mpirun`.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-#[test]
-fn sigterm_ends_the_server_within_2_s_mid_frame() {
-    // The settings the issue found: the start frame takes minutes (8192
-    // slices, a 4096² light buffer blurred by scattering 10 each slice).
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tvr"))
-        .args([
-            "serve",
-            "synthetic:41x41x41",
-            "--port",
-            "0",
-            "--slices",
-            "8192",
-            "--shadow-res",
-            "4096",
-            "--scattering",
-            "10",
-            "--backend",
-            "cpu",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+/// The settings the issue found: a viewer's first frame takes minutes
+/// (8192 slices, a 4096² light buffer blurred by scattering 10 each slice).
+const HUGE: [&str; 10] = [
+    "--port",
+    "0",
+    "--slices",
+    "8192",
+    "--shadow-res",
+    "4096",
+    "--scattering",
+    "10",
+    "--backend",
+    "cpu",
+];
+
+/// Reads the server's URL, then opens a viewer (a WebSocket handshake with
+/// the token), which queues its first frame; returns the open socket.
+fn open_viewer(child: &mut Child) -> TcpStream {
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap())
         .read_line(&mut line)
         .unwrap();
     assert!(line.starts_with("http://"), "no URL: {line:?}");
-    // The start view's frame is now being rendered.
-    std::thread::sleep(Duration::from_millis(500));
-    assert!(
-        child.try_wait().unwrap().is_none(),
-        "the server ended early"
-    );
+    let rest = line.trim().strip_prefix("http://").unwrap();
+    let (host, query) = rest.split_once('/').unwrap();
+    let token = query.split("token=").nth(1).unwrap();
+    let mut ws = TcpStream::connect(host).unwrap();
+    write!(
+        ws,
+        "GET /ws?token={token} HTTP/1.1\r\nHost: {host}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+         Sec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"
+    )
+    .unwrap();
+    let mut head = [0u8; 12];
+    ws.read_exact(&mut head).unwrap();
+    assert_eq!(&head, b"HTTP/1.1 101", "the upgrade was refused");
+    ws
+}
+
+/// Sends SIGTERM to `pid` and waits for `child` to end: how long it took
+/// and its exit code.
+fn terminate(child: &mut Child, pid: u32) -> (Duration, Option<i32>) {
     let t = Instant::now();
     let st = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .args(["-TERM", &pid.to_string()])
         .status()
         .unwrap();
     assert!(st.success());
-    let status = loop {
+    loop {
         if let Some(s) = child.try_wait().unwrap() {
-            break s;
+            return (t.elapsed(), s.code());
         }
         if t.elapsed() > Duration::from_secs(10) {
             let _ = child.kill();
             panic!("still running 10 s after SIGTERM");
         }
         std::thread::sleep(Duration::from_millis(20));
-    };
-    let took = t.elapsed();
+    }
+}
+
+#[test]
+fn sigterm_ends_the_server_within_2_s_mid_frame() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tvr"))
+        .args(["serve", "synthetic:41x41x41"])
+        .args(HUGE)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _viewer = open_viewer(&mut child);
+    // The viewer's first frame is now being rendered.
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the server ended early"
+    );
+    let pid = child.id();
+    let (took, code) = terminate(&mut child, pid);
     assert!(
         took < Duration::from_secs(2),
         "ended {took:?} after SIGTERM"
     );
-    assert_eq!(status.code(), Some(0));
+    assert_eq!(code, Some(0));
+}
+
+/// Under `mpirun -np 2`, SIGTERM to the launcher ends every rank within
+/// 2 s, mid-frame (mpirun passes the signal on; the ranks do not catch it).
+#[test]
+fn sigterm_ends_the_server_under_mpirun_within_2_s_mid_frame() {
+    let mut child = Command::new("mpirun")
+        .args(["-np", "2", "--oversubscribe"])
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .arg(env!("CARGO_BIN_EXE_tvr"))
+        // (A volume of its own, for the check that no rank is left.)
+        .args(["serve", "synthetic:40x41x42"])
+        .args(HUGE)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _viewer = open_viewer(&mut child);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(child.try_wait().unwrap().is_none(), "mpirun ended early");
+    let pid = child.id();
+    let (took, _) = terminate(&mut child, pid);
+    assert!(
+        took < Duration::from_secs(2),
+        "mpirun ended {took:?} after SIGTERM"
+    );
+    // No rank outlives it.
+    std::thread::sleep(Duration::from_millis(200));
+    let left = Command::new("pgrep")
+        .args(["-f", "synthetic:40x41x42 --port"])
+        .output()
+        .unwrap();
+    assert!(
+        left.stdout.is_empty(),
+        "ranks still running: {}",
+        String::from_utf8_lossy(&left.stdout)
+    );
 }
