@@ -359,6 +359,44 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     assert(/\.png$/.test(dl.suggestedFilename()), dl.suggestedFilename());
   });
 
+  await test('a huge view gives way to the next one, and alone stays within the work bound, saying so', async () => {
+    // What the page's protocol accepts at most: 8192 slices, a 4096² light
+    // buffer, scattering 10 (minutes a frame, unbounded).
+    const v0 = await view();
+    const huge = { slices: 8192, shadow_res: 4096, scattering: 10 };
+    const back = { slices: v0.slices, shadow_res: v0.shadow_res, scattering: v0.scattering };
+    await page.evaluate((h) => Object.assign(window.tvr.view, h), huge);
+    await page.keyboard.press('w');
+    await sleep(300);
+    await page.evaluate((b) => Object.assign(window.tvr.view, b), back);
+    const t0 = Date.now();
+    await page.keyboard.press('s');
+    const f = await waitFull(page, 30000);
+    const dt = Date.now() - t0;
+    // One process abandons the frame in flight; under mpirun every frame
+    // ends, bounded by the work bound (5 s).
+    const ranks = Number(process.env.TVR_RANKS || 1);
+    const bound = ranks === 1 ? 2000 : 10000;
+    assert(dt < bound, `the next view took ${dt} ms (bound ${bound} ms)`);
+    assert(f.slices === v0.slices && f.shadow_res === v0.shadow_res, `frame ${f.slices} slices, ${f.shadow_res}²`);
+    // The huge view alone: rendered reduced, within seconds, with a note.
+    await page.evaluate((h) => Object.assign(window.tvr.view, h), huge);
+    const t1 = Date.now();
+    await page.keyboard.press('w');
+    const g = await waitFull(page, 60000);
+    const dt1 = Date.now() - t1;
+    assert(dt1 < 15000, `the huge view took ${dt1} ms`);
+    assert(g.shadow_res < 4096 || g.slices < 8192, `rendered at ${g.slices} slices, ${g.shadow_res}²`);
+    assert(/8192 slices/.test(g.note || ''), `no note: ${g.note}`);
+    await sleep(600);
+    const st = await page.textContent('#status');
+    assert(st.includes('would take'), `#status "${st}" does not say the frame was reduced`);
+    await page.evaluate((b) => Object.assign(window.tvr.view, b), back);
+    await page.keyboard.press('s');
+    const h = await waitFull(page, 30000);
+    assert(!h.note, `a normal view has a note: ${h.note}`);
+  });
+
   await test('malformed and oversized messages are ignored; the viewer goes on', async () => {
     const r = await page.evaluate(async (u) => {
       const ws = new WebSocket(u);
