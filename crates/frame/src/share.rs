@@ -70,17 +70,17 @@ pub fn prepare(
     let layout = Layout::new(scene.render.decomposition, comm.size(), full_dims, size);
     let rank = comm.rank();
     let (hlo, hhi) = layout.held(rank);
-    // With `flipped`, held z-range [a, b) of the mirrored volume is
-    // [n − b, n − a) of the file.
-    let nz = full_dims[2];
+    // On a mirrored axis (`flipped`, a mirrored file's left–right axis),
+    // held range [a, b) of the mirrored volume is [n − b, n − a) of the file.
+    let mirror = scene.mirror();
     let (mut flo, mut fhi) = (hlo, hhi);
-    if scene.flipped {
-        (flo[2], fhi[2]) = (nz - hhi[2], nz - hlo[2]);
+    for a in (0..3).filter(|&a| mirror[a]) {
+        (flo[a], fhi[a]) = (full_dims[a] - hhi[a], full_dims[a] - hlo[a]);
     }
     let sub = scene.read_box(flo, fhi)?;
     let mut held = sub.volume;
-    if scene.flipped {
-        held.flip_z();
+    for a in (0..3).filter(|&a| mirror[a]) {
+        held.flip(a);
     }
     held.stats()?; // a NaN or infinite voxel is an error naming the file
                    // Owned voxels, in the held box's own indices.

@@ -1712,6 +1712,7 @@ mod tests {
             width: 40,
             height: 36,
             up: Default::default(),
+            front: None,
         };
         let (res, slices) = (36, 75);
         let l = DVec3::new(-0.6, 0.5, 0.6).normalize();

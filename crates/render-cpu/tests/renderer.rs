@@ -135,6 +135,7 @@ fn production_equals_scalar_reference_on_random_scenes() {
             width: rng.int(16, 36),
             height: rng.int(16, 36),
             up: Default::default(),
+            front: None,
         };
         let dir = light_dir(&mut rng, case);
         let light = Light {

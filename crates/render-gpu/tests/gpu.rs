@@ -128,6 +128,7 @@ fn gpu_frames_equal_the_cpu_production_frames_on_random_scenes() {
             width: rng.int(16, 40),
             height: rng.int(16, 40),
             up: Default::default(),
+            front: None,
         };
         let mut dir = DVec3::new(
             rng.range(-1.0, 1.0),

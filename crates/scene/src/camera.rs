@@ -55,6 +55,11 @@ impl Up {
         }
     }
 
+    /// The unit vector of this axis.
+    pub fn vector(self) -> DVec3 {
+        self.frame().1
+    }
+
     /// The orbit's frame `(A, U, B)`: `U` the up axis, and `A`, `B` the
     /// axes that `x`, `z` are for `+y` up — the rotation taking `y` to `U`
     /// by a quarter or half turn about `x` (for `±z`) or `z` (for `±x`,
@@ -90,6 +95,10 @@ pub struct Camera {
     pub height: usize,
     /// The axis the orbit turns about and the view keeps up.
     pub up: Up,
+    /// The axis toward the eye at `az = el = 0` (the orbit frame's `B`),
+    /// when the volume's file sets it (its anterior); `None`, or an axis
+    /// not perpendicular to `up`: [`Up::frame`]'s.
+    pub front: Option<Up>,
 }
 
 impl Default for Camera {
@@ -102,6 +111,7 @@ impl Default for Camera {
             width: 512,
             height: 512,
             up: Up::PosY,
+            front: None,
         }
     }
 }
@@ -126,12 +136,23 @@ impl Camera {
     pub fn toward_eye(&self) -> DVec3 {
         let (az, el) = (self.azimuth.to_radians(), self.elevation.to_radians());
         let v = DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
-        match self.up {
-            Up::PosY => v,
-            up => {
-                let (a, u, b) = up.frame();
+        match (self.up, self.front) {
+            (Up::PosY, None) => v,
+            _ => {
+                let (a, u, b) = self.orbit_frame();
                 v.x * a + v.y * u + v.z * b
             }
+        }
+    }
+
+    /// The orbit's frame `(A, U, B)`: [`Up::frame`], or with a `front`
+    /// `B ⟂ U`, `(U × B, U, B)` (right-handed, so the screen's right at
+    /// `az = el = 0` is `A`).
+    pub fn orbit_frame(&self) -> (DVec3, DVec3, DVec3) {
+        let (a, u, b) = self.up.frame();
+        match self.front.map(Up::vector) {
+            Some(f) if f.dot(u) == 0.0 => (u.cross(f), u, f),
+            _ => (a, u, b),
         }
     }
 

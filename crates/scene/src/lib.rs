@@ -13,7 +13,19 @@ pub use glam::DVec3;
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
 use tvr_transfer::{Curve, TransferFunction};
-use tvr_volume::{Header, ReadOptions, SubVolume};
+use tvr_volume::{Header, ReadOptions, SignedAxis, Snapped, SubVolume};
+
+/// The [`Up`] of a signed voxel axis.
+fn up_of(a: SignedAxis) -> Up {
+    match (a.axis, a.sign > 0.0) {
+        (0, true) => Up::PosX,
+        (0, false) => Up::NegX,
+        (1, true) => Up::PosY,
+        (1, false) => Up::NegY,
+        (_, true) => Up::PosZ,
+        (_, false) => Up::NegZ,
+    }
+}
 
 /// Where the light comes from: the direction *toward* the light.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -197,6 +209,12 @@ pub struct Scene {
     /// Lines of the scene file that name the volume and the four curves
     /// (seed config: 1 and 2–5), so a missing file is traced to its line.
     pub lines: Option<[usize; 5]>,
+    /// The scene or a flag named the up axis (`up`, `--up`): the file's
+    /// orientation does not choose it.
+    pub up_named: bool,
+    /// What the volume's file says about its axes, snapped
+    /// ([`Scene::orient`]); `None` when it says nothing.
+    pub orientation: Option<Snapped>,
 }
 
 /// Command-line settings that override the scene file.
@@ -272,6 +290,8 @@ impl Scene {
             light: Light::default(),
             render: Render::default(),
             lines: None,
+            up_named: false,
+            orientation: None,
         }
     }
 
@@ -296,7 +316,9 @@ impl Scene {
             if path.is_dir() && !path.starts_with("synthetic:") {
                 return Err(FileError::new(path, "is a directory, not a file"));
             }
-            return Ok(Scene::for_volume(path));
+            let mut scene = Scene::for_volume(path);
+            scene.orient();
+            return Ok(scene);
         }
         let bytes = tvr_error::read_text_file(path, "scene file")?;
         let text = match std::str::from_utf8(&bytes) {
@@ -311,11 +333,44 @@ impl Scene {
         let is_toml = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
-        if is_toml {
-            toml_scene::parse(text, path)
+        let mut scene = if is_toml {
+            toml_scene::parse(text, path)?
         } else {
-            seed_config::parse(text, path)
+            seed_config::parse(text, path)?
+        };
+        scene.orient();
+        Ok(scene)
+    }
+
+    /// Takes the orientation the volume's file declares (docs/design.md,
+    /// "Orientation"): snapped to the nearest axes; unless the scene named
+    /// an up axis, the camera's up becomes the file's superior axis (world
+    /// `+y` for a VTI `Direction`) and its front the anterior one (world
+    /// `+z`), so that `az = el = 0` faces the face; a mirrored file is
+    /// rendered with its left–right axis reversed ([`Scene::mirror`]).
+    /// Reads the volume's header only; a header that cannot be read is
+    /// left to the volume's read to report (with the scene line that names
+    /// it), so a scene loads as before.
+    pub fn orient(&mut self) {
+        self.orientation = self
+            .read_header()
+            .ok()
+            .and_then(|h| h.orientation)
+            .and_then(|o| o.snap());
+        if let (Some(o), false) = (&self.orientation, self.up_named) {
+            self.camera.up = up_of(o.up());
+            self.camera.front = Some(up_of(o.front()));
         }
+    }
+
+    /// The voxel axes to reverse when reading: the left–right axis of a
+    /// mirrored file, and z for the seed's `flipped`.
+    pub fn mirror(&self) -> [bool; 3] {
+        let mut m = [false, false, self.flipped];
+        if let Some(o) = self.orientation.as_ref().filter(|o| o.mirrored) {
+            m[o.mirror_axis()] ^= true;
+        }
+        m
     }
 
     /// Applies command-line overrides and checks the result.
@@ -327,7 +382,11 @@ impl Scene {
         c.elevation = o.elevation.unwrap_or(c.elevation);
         c.distance = o.distance.unwrap_or(c.distance);
         c.fov_y = o.fov.unwrap_or(c.fov_y);
-        c.up = o.up.unwrap_or(c.up);
+        if let Some(up) = o.up {
+            c.up = up;
+            c.front = None;
+            self.up_named = true;
+        }
         if o.slices.is_some() {
             self.render.slices = o.slices;
         }

@@ -240,6 +240,9 @@ pub struct Info {
     pub curve_files: Vec<String>,
     /// The renderer: `cpu`, or `gpu: <adapter> (<type>)`.
     pub backend: String,
+    /// The orientation the volume's file declares and the up axis it
+    /// gives (`LPS up +z`), or the up axis alone (`up +y`).
+    pub orientation: String,
 }
 
 /// A message to the page.

@@ -235,7 +235,7 @@
       `${fps().toFixed(1)} fps · ${h.slices} slices · ${ranks} · ` +
       `render ${h.render_ms.toFixed(1)} ms / composite ${h.composite_ms.toFixed(1)} ms / ` +
       `encode ${h.encode_ms.toFixed(1)} ms · ${h.quality} ${h.width}×${h.height} · ` +
-      `${tvr.info.backend}` +
+      `${tvr.info.backend} · ${tvr.info.orientation}` +
       (h.note ? ` · ${h.note}` : '');
   }
   setInterval(updateStatus, 500);

@@ -115,6 +115,7 @@ fn start_with(
             height: 32,
             curve_files: vec![],
             backend: "cpu".into(),
+            orientation: "up +y".into(),
         },
         view: view(),
         curves: curves(0.5),

@@ -77,6 +77,10 @@ pub fn run(
         height: scene.camera.height,
         curve_files: tvr_server::file_names(store.paths()),
         backend: renderer.describe(),
+        orientation: match &scene.orientation {
+            Some(o) => format!("{} up {}", o.code(), scene.camera.up.name()),
+            None => format!("up {}", scene.camera.up.name()),
+        },
     };
     let config = Config {
         bind,
@@ -225,7 +229,12 @@ fn apply(s: &Settings, base: &Scene, data: &mut RankData) -> Result<Scene> {
     scene.camera.azimuth = v.azimuth;
     scene.camera.elevation = v.elevation;
     scene.camera.distance = v.distance;
-    scene.camera.up = Up::parse(&v.up).map_err(FileError::usage)?;
+    let up = Up::parse(&v.up).map_err(FileError::usage)?;
+    // The file's front (its anterior) holds while its up does.
+    if up != base.camera.up {
+        scene.camera.front = None;
+    }
+    scene.camera.up = up;
     scene.render.slices = Some(v.slices);
     scene.render.shadow_res = v.shadow_res;
     scene.render.background = v.background;

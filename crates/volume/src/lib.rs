@@ -11,8 +11,10 @@
 use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
 
+mod orientation;
 mod read;
 mod synthetic;
+pub use orientation::{Orientation, SignedAxis, Snapped, Space};
 pub use read::{
     read_header, read_volume, read_volume_box, read_volume_with, Format, Header, ReadOptions,
     SubVolume, FORMATS,
@@ -303,12 +305,33 @@ impl Volume {
 
     /// Mirrors the volume along z (`flipped` in the seed's config).
     pub fn flip_z(&mut self) {
+        self.flip(2);
+    }
+
+    /// Mirrors the volume along voxel axis `axis` (0, 1, 2: x, y, z):
+    /// voxel `i` of that axis becomes voxel `n − 1 − i`.
+    pub fn flip(&mut self, axis: usize) {
         let [nx, ny, nz] = self.dims;
-        let slab = nx * ny;
-        each_samples!(&mut self.samples, v => {
-            for k in 0..nz / 2 {
-                let (a, b) = v.split_at_mut((nz - 1 - k) * slab);
-                a[k * slab..(k + 1) * slab].swap_with_slice(&mut b[..slab]);
+        each_samples!(&mut self.samples, v => match axis {
+            0 => {
+                for row in v.chunks_exact_mut(nx.max(1)) {
+                    row.reverse();
+                }
+            }
+            1 => {
+                for slab in v.chunks_exact_mut((nx * ny).max(1)) {
+                    for j in 0..ny / 2 {
+                        let (a, b) = slab.split_at_mut((ny - 1 - j) * nx);
+                        a[j * nx..(j + 1) * nx].swap_with_slice(&mut b[..nx]);
+                    }
+                }
+            }
+            _ => {
+                let slab = nx * ny;
+                for k in 0..nz / 2 {
+                    let (a, b) = v.split_at_mut((nz - 1 - k) * slab);
+                    a[k * slab..(k + 1) * slab].swap_with_slice(&mut b[..slab]);
+                }
             }
         });
     }
@@ -397,6 +420,38 @@ mod tests {
         v.flip_z();
         assert_eq!(v.samples, Samples::U8(vec![5, 6, 3, 4, 1, 2]));
         assert_eq!(v.normalised_size(), [1.0 / 3.0, 1.0 / 6.0, 1.0]);
+    }
+
+    #[test]
+    fn flip_mirrors_each_axis_against_the_index_formula() {
+        let dims = [3usize, 4, 5];
+        let n = dims.iter().product::<usize>();
+        let orig: Vec<u16> = (0..n as u16).collect();
+        for axis in 0..3 {
+            let mut v = Volume {
+                dims,
+                spacing: [1.0; 3],
+                extent: [3.0, 4.0, 5.0],
+                samples: Samples::U16(orig.clone()),
+                path: PathBuf::from("t"),
+            };
+            v.flip(axis);
+            let Samples::U16(got) = &v.samples else {
+                unreachable!()
+            };
+            for k in 0..dims[2] {
+                for j in 0..dims[1] {
+                    for i in 0..dims[0] {
+                        let mut src = [i, j, k];
+                        src[axis] = dims[axis] - 1 - src[axis];
+                        let at = |p: [usize; 3]| p[0] + dims[0] * (p[1] + dims[1] * p[2]);
+                        assert_eq!(got[at([i, j, k])], orig[at(src)], "axis {axis}");
+                    }
+                }
+            }
+            v.flip(axis);
+            assert_eq!(v.samples, Samples::U16(orig.clone()));
+        }
     }
 
     #[test]

@@ -118,6 +118,8 @@ pub struct Header {
     pub extent: [f64; 3],
     /// `|spacing|` between voxel centres, as [`Volume::spacing`].
     pub spacing: [f64; 3],
+    /// Where the voxel axes point, when the file says.
+    pub orientation: Option<crate::Orientation>,
 }
 
 impl Header {
@@ -128,6 +130,7 @@ impl Header {
             voxel_type,
             extent: crate::extent_of(dims, spacing),
             spacing,
+            orientation: None,
         }
     }
 }

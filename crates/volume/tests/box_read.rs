@@ -200,6 +200,7 @@ fn check_file(path: &Path) -> usize {
             voxel_type: full.voxel_type(),
             extent: full.extent,
             spacing: full.spacing,
+            orientation: h.orientation,
         },
         "{}",
         path.display()

@@ -43,6 +43,8 @@ impl Parsed {
                 self.extent[1] / d[1] as f64,
                 self.extent[2] / d[2] as f64,
             ],
+            // A seed descriptor declares no orientation.
+            orientation: None,
         }
     }
 }

@@ -9,7 +9,7 @@ use super::inflate::{check_inflatable, inflate_into};
 use super::sink::{check_len, need_bytes, short, volume, Sink};
 use super::streams::{fill_from, Codec, CHUNK};
 use super::{Header, ReadOptions};
-use crate::{FileError, Result, Samples, Volume, VoxelType};
+use crate::{FileError, Orientation, Result, Samples, Space, Volume, VoxelType};
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -57,12 +57,43 @@ struct Parsed {
     /// The file with the data and where they begin.
     data_path: PathBuf,
     offset: u64,
+    /// From `TransformMatrix` (ITK's LPS space).
+    orientation: Option<Orientation>,
 }
 
-/// The header's dims, type and spacing; the data file is not opened.
+/// The header's dims, type, spacing and orientation; the data file is not
+/// opened.
 pub(crate) fn header(path: &Path) -> Result<Header> {
     let p = parse(path)?;
-    Ok(Header::of_grid(p.dims, p.vt, p.spacing))
+    let mut h = Header::of_grid(p.dims, p.vt, p.spacing);
+    h.orientation = p.orientation;
+    Ok(h)
+}
+
+/// `TransformMatrix` (also spelt `Rotation` or `Orientation`): nine
+/// numbers, the direction of voxel axis 0 first (ITK writes the direction
+/// matrix's columns), in ITK's patient space, LPS. (`AnatomicalOrientation`
+/// alone is not read: its letters' meaning differs between writers.)
+fn transform(path: &Path, key: &str, value: &str, line: usize) -> Result<Orientation> {
+    let bad = |why: String| FileError::at_line(path, line, format!("{key}: {why}"));
+    let v: Vec<f64> = value
+        .split_whitespace()
+        .map(|x| {
+            x.parse::<f64>()
+                .map_err(|_| bad(format!("`{x}` is not a number")))
+        })
+        .collect::<Result<_>>()?;
+    if v.len() != 9 {
+        return Err(bad(format!("{} numbers, not 9", v.len())));
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(bad("a number is not finite".into()));
+    }
+    Ok(Orientation {
+        space: Space::Lps,
+        axes: std::array::from_fn(|a| [v[3 * a], v[3 * a + 1], v[3 * a + 2]]),
+        source: "the MetaImage TransformMatrix",
+    })
 }
 
 fn parse(path: &Path) -> Result<Parsed> {
@@ -150,6 +181,13 @@ fn parse(path: &Path) -> Result<Parsed> {
             spacing[axis] = parse_spacing(path, l, k, s[axis])?;
         }
     }
+    let orientation = match field("transformmatrix")
+        .or_else(|| field("rotation"))
+        .or_else(|| field("orientation"))
+    {
+        Some((k, v, l)) => Some(transform(path, k, v, l)?),
+        None => None,
+    };
     let (_, tname, tline) = required("elementtype", "ElementType")?;
     let vt = voxel_type(tname).ok_or_else(|| {
         FileError::at_line(
@@ -229,6 +267,7 @@ fn parse(path: &Path) -> Result<Parsed> {
         local: file_s == "LOCAL",
         data_path,
         offset,
+        orientation,
     })
 }
 
@@ -244,6 +283,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         local,
         data_path,
         offset,
+        ..
     } = parse(path)?;
     let need = need_bytes(dims, vt, path)?;
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());

@@ -8,7 +8,7 @@ use super::inflate::check_inflatable;
 use super::sink::{check_len, need_bytes, volume, Sink};
 use super::streams::{fill_from, skip, Codec, CHUNK};
 use super::{Header, ReadOptions};
-use crate::{FileError, Result, Samples, Volume, VoxelType};
+use crate::{FileError, Orientation, Result, Samples, Space, Volume, VoxelType};
 use std::io::{BufReader, Read};
 use std::path::Path;
 
@@ -48,13 +48,17 @@ struct Parsed {
     vox: u64,
     /// The file's length.
     len: u64,
+    /// From the sform, else the qform (RAS), when their code is set.
+    orientation: Option<Orientation>,
 }
 
 /// The header's dims, type and spacing (for `.nii.gz`, only the header is
 /// inflated).
 pub(crate) fn header(path: &Path) -> Result<Header> {
     let (p, _) = parse(path)?;
-    Ok(Header::of_grid(p.dims, p.vt, p.spacing))
+    let mut h = Header::of_grid(p.dims, p.vt, p.spacing);
+    h.orientation = p.orientation;
+    Ok(h)
 }
 
 /// Reads the header; returns what it says and the stream just after it.
@@ -195,6 +199,48 @@ fn parse(path: &Path) -> Result<(Parsed, Box<dyn Read>)> {
         ));
     }
     let vox = vox as u64;
+    // The voxel-to-RAS map: the sform's rows when `sform_code > 0`, else
+    // the qform's quaternion `(a, b, c, d)`, `a = √(1 − b² − c² − d²)`,
+    // with axis k's direction times `qfac = pixdim[0]` (±1) when
+    // `qform_code > 0`; neither: the file declares no orientation.
+    let orientation = if i16_at(254) > 0 {
+        let row = |o: usize| [0, 1, 2].map(|c| f32_at(o + 4 * c) as f64);
+        let (rx, ry, rz) = (row(280), row(296), row(312));
+        Some(Orientation {
+            space: Space::Ras,
+            axes: std::array::from_fn(|a| [rx[a], ry[a], rz[a]]),
+            source: "the NIfTI sform",
+        })
+    } else if i16_at(252) > 0 {
+        let [b, c, d] = [256, 260, 264].map(|o| f32_at(o) as f64);
+        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+        let r = [
+            [
+                a * a + b * b - c * c - d * d,
+                2.0 * (b * c - a * d),
+                2.0 * (b * d + a * c),
+            ],
+            [
+                2.0 * (b * c + a * d),
+                a * a + c * c - b * b - d * d,
+                2.0 * (c * d - a * b),
+            ],
+            [
+                2.0 * (b * d - a * c),
+                2.0 * (c * d + a * b),
+                a * a + d * d - c * c - b * b,
+            ],
+        ];
+        let qfac = if f32_at(76) < 0.0 { -1.0 } else { 1.0 };
+        let scale = [1.0, 1.0, qfac];
+        Some(Orientation {
+            space: Space::Ras,
+            axes: std::array::from_fn(|a| [0, 1, 2].map(|row| r[row][a] * scale[a])),
+            source: "the NIfTI qform",
+        })
+    } else {
+        None
+    };
     let p = Parsed {
         dims,
         spacing,
@@ -203,6 +249,7 @@ fn parse(path: &Path) -> Result<(Parsed, Box<dyn Read>)> {
         gz,
         vox,
         len,
+        orientation,
     };
     Ok((p, src))
 }
@@ -217,6 +264,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         gz,
         vox,
         len,
+        ..
     } = p;
     let codec = if gz { Codec::Gzip } else { Codec::Raw };
     let need = need_bytes(dims, vt, path)?;

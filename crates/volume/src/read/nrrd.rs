@@ -9,7 +9,7 @@ use super::inflate::check_inflatable;
 use super::sink::{check_len, long, need_bytes, short, volume, Sink};
 use super::streams::{fill_from, skip, skip_lines, Codec, CHUNK};
 use super::{Header, ReadOptions};
-use crate::{FileError, Result, Samples, Volume, VoxelType};
+use crate::{FileError, Orientation, Result, Samples, Space, Volume, VoxelType};
 use std::collections::HashMap;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -37,9 +37,12 @@ pub(crate) fn voxel_type(name: &str) -> Option<VoxelType> {
     })
 }
 
-/// Norms of the vectors in a `space directions:` value; `none` (a
+/// One `space directions:` entry: the vector's norm and the vector.
+type Direction = (f64, [f64; 3]);
+
+/// The vectors in a `space directions:` value with their norms; `none` (a
 /// non-spatial axis) gives `None`.
-fn directions(path: &Path, no: usize, s: &str) -> Result<Vec<Option<f64>>> {
+fn directions(path: &Path, no: usize, s: &str) -> Result<Vec<Option<Direction>>> {
     let bad = |why: &str| FileError::at_line(path, no, format!("space directions: {why}"));
     let mut out = Vec::new();
     let mut rest = s.trim();
@@ -65,7 +68,11 @@ fn directions(path: &Path, no: usize, s: &str) -> Result<Vec<Option<f64>>> {
             } else {
                 m
             };
-            out.push(Some(norm));
+            let mut vec = [0.0; 3];
+            for (d, x) in vec.iter_mut().zip(&v) {
+                *d = *x;
+            }
+            out.push(Some((norm, vec)));
             rest = r[end + 1..].trim_start();
         } else {
             return Err(bad("expected vectors such as (1,0,0) or `none`"));
@@ -87,12 +94,29 @@ struct Parsed {
     /// begin, before any skips.
     data_path: PathBuf,
     offset: u64,
+    /// From `space` and `space directions`, when the space is anatomical.
+    orientation: Option<Orientation>,
 }
 
-/// The header's dims, type and spacing; the data file is not opened.
+/// The header's dims, type, spacing and orientation; the data file is not
+/// opened.
 pub(crate) fn header(path: &Path) -> Result<Header> {
     let p = parse(path)?;
-    Ok(Header::of_grid(p.dims, p.vt, p.spacing))
+    let mut h = Header::of_grid(p.dims, p.vt, p.spacing);
+    h.orientation = p.orientation;
+    Ok(h)
+}
+
+/// The patient space a `space:` value names (right- or left-handed
+/// names: a left-handed space is a right-handed one with `x` reversed),
+/// and the sign to apply to `x`; `None` for a non-anatomical space.
+fn anatomical_space(v: &str) -> Option<(Space, f64)> {
+    Some(match v.trim().to_ascii_lowercase().as_str() {
+        "right-anterior-superior" | "ras" => (Space::Ras, 1.0),
+        "left-anterior-superior" | "las" => (Space::Ras, -1.0),
+        "left-posterior-superior" | "lps" => (Space::Lps, 1.0),
+        _ => return None,
+    })
 }
 
 fn parse(path: &Path) -> Result<Parsed> {
@@ -203,6 +227,7 @@ fn parse(path: &Path) -> Result<Parsed> {
     let dims = [sizes[first], sizes[first + 1], sizes[first + 2]];
 
     let mut spacing = [1.0f64; 3];
+    let mut orientation = None;
     if let Some((v, l)) = field("space directions") {
         let dirs = directions(path, l, v)?;
         if dirs.len() != dimension {
@@ -216,7 +241,7 @@ fn parse(path: &Path) -> Result<Parsed> {
             ));
         }
         for (axis, s) in spacing.iter_mut().enumerate() {
-            match dirs[first + axis] {
+            match dirs[first + axis].map(|(n, _)| n) {
                 Some(n) if n.is_finite() && n > 0.0 => *s = n,
                 Some(n) if n > 0.0 => {
                     return Err(FileError::at_line(
@@ -233,6 +258,17 @@ fn parse(path: &Path) -> Result<Parsed> {
                     ))
                 }
             }
+        }
+        if let Some((space, x_sign)) = field("space").and_then(|(v, _)| anatomical_space(v)) {
+            let axes: [[f64; 3]; 3] = std::array::from_fn(|a| {
+                let [x, y, z] = dirs[first + a].map(|(_, v)| v).unwrap_or_default();
+                [x_sign * x, y, z]
+            });
+            orientation = Some(Orientation {
+                space,
+                axes,
+                source: "the NRRD space directions",
+            });
         }
     } else if let Some((v, l)) = field("spacings") {
         let parts: Vec<&str> = v.split_whitespace().collect();
@@ -340,6 +376,7 @@ fn parse(path: &Path) -> Result<Parsed> {
         line_skip,
         data_path,
         offset,
+        orientation,
     })
 }
 
@@ -354,6 +391,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         line_skip,
         data_path,
         offset,
+        ..
     } = parse(path)?;
     let need = need_bytes(dims, vt, path)?;
     let what = format!("{}x{}x{} {}", dims[0], dims[1], dims[2], vt.name());
@@ -525,7 +563,9 @@ mod tests {
     #[test]
     fn space_directions_norms() {
         let d = directions(Path::new("h"), 1, "none (3,4,0) (0,0,-2)  (0.6,0.8,0)").unwrap();
-        assert_eq!(d, vec![None, Some(5.0), Some(2.0), Some(1.0)]);
+        let norms: Vec<Option<f64>> = d.iter().map(|v| v.map(|(n, _)| n)).collect();
+        assert_eq!(norms, vec![None, Some(5.0), Some(2.0), Some(1.0)]);
+        assert_eq!(d[2].unwrap().1, [0.0, 0.0, -2.0]);
         assert!(directions(Path::new("h"), 1, "(1,0,0) [0,1,0]").is_err());
         assert!(directions(Path::new("h"), 1, "(1,0,0").is_err());
     }

@@ -7,7 +7,7 @@ use super::array::truncated;
 use super::xml::{get, line_at, owned, parse_tag, Attrs};
 use crate::read::files::read_head;
 use crate::read::Header;
-use crate::{FileError, Result, VoxelType};
+use crate::{FileError, Orientation, Result, Space, VoxelType};
 use std::path::Path;
 
 /// The voxel type a DataArray `type` names (VTK's current names and the
@@ -126,6 +126,9 @@ pub(super) struct Parsed {
     pub(super) dims: [usize; 3],
     /// `|Spacing|`, 1 where absent.
     pub(super) spacing: [f64; 3],
+    /// From `Direction` and the signs of `Spacing`, when either turns an
+    /// axis (a world frame: VTK has no anatomy).
+    orientation: Option<Orientation>,
     /// The chosen array's voxel type.
     pub(super) vt: VoxelType,
     /// `byte_order="BigEndian"`.
@@ -148,7 +151,9 @@ pub(super) struct Parsed {
 impl Parsed {
     /// The volume's header, `extent = dims × spacing`.
     pub(super) fn header(&self) -> Header {
-        Header::of_grid(self.dims, self.vt, self.spacing)
+        let mut h = Header::of_grid(self.dims, self.vt, self.spacing);
+        h.orientation = self.orientation;
+        h
     }
 
     /// The chosen array's `format`, `ascii` when absent (VTK's default).
@@ -280,9 +285,11 @@ pub(super) fn parse(path: &Path, buf: &[u8]) -> Result<Parsed> {
         *d = usize::try_from(n).map_err(|_| at(image_line, "WholeExtent is too large".into()))?;
     }
     let mut spacing = [1.0; 3];
+    let mut sign = [1.0f64; 3];
     if let Some(s) = get(&image, "Spacing") {
         let v: Vec<f64> = numbers(s, 3, "Spacing", image_line, path)?;
         for axis in 0..3 {
+            sign[axis] = v[axis].signum();
             if !v[axis].is_finite() || v[axis] == 0.0 {
                 return Err(at(
                     image_line,
@@ -342,9 +349,36 @@ pub(super) fn parse(path: &Path, buf: &[u8]) -> Result<Parsed> {
             ));
         }
     }
+    // `Direction`: the 3 × 3 matrix row by row, its columns the voxel
+    // axes' directions (VTK's vtkImageData convention).
+    let direction = match get(&image, "Direction") {
+        Some(d) => {
+            let v: Vec<f64> = numbers(d, 9, "Direction", image_line, path)?;
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(at(
+                    image_line,
+                    format!("Direction=\"{d}\" has a non-finite value"),
+                ));
+            }
+            Some(v)
+        }
+        None => None,
+    };
+    let orientation = match direction {
+        None if sign.iter().all(|&s| s > 0.0) => None,
+        d => {
+            let m = d.unwrap_or_else(|| vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+            Some(Orientation {
+                space: Space::World,
+                axes: std::array::from_fn(|a| [0, 1, 2].map(|row| m[3 * row + a] * sign[a])),
+                source: "the VTI Direction and Spacing",
+            })
+        }
+    };
     Ok(Parsed {
         dims,
         spacing,
+        orientation,
         vt,
         big,
         hs,
