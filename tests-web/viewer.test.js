@@ -133,7 +133,8 @@ const close = (a, b, eps = 1e-6) => Math.abs(a - b) <= eps;
     // Wait for the status to refresh (every 0.5 s) with fps over the last second.
     await sleep(600);
     const s = await page.textContent('#status');
-    for (const w of ['fps', 'slices', 'rank', 'render', 'composite', 'encode']) {
+    // (`up +y`: the nucleon's NRRD declares no orientation.)
+    for (const w of ['fps', 'slices', 'rank', 'render', 'composite', 'encode', 'up +y']) {
       assert(s.includes(w), `#status "${s}" lacks ${w}`);
     }
     // The backend (auto: the CPU here, lavapipe being software; gpu: the adapter).
