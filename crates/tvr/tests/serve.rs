@@ -46,12 +46,12 @@ fn open_viewer(child: &mut Child) -> TcpStream {
     ws
 }
 
-/// Sends SIGTERM to `pid` and waits for `child` to end: how long it took
-/// and its exit code.
-fn terminate(child: &mut Child, pid: u32) -> (Duration, Option<i32>) {
+/// Sends `signal` (`TERM`, `INT`) to `pid` and waits for `child` to end:
+/// how long it took and its exit code.
+fn terminate(child: &mut Child, pid: u32, signal: &str) -> (Duration, Option<i32>) {
     let t = Instant::now();
     let st = Command::new("kill")
-        .args(["-TERM", &pid.to_string()])
+        .args([&format!("-{signal}"), &pid.to_string()])
         .status()
         .unwrap();
     assert!(st.success());
@@ -61,35 +61,37 @@ fn terminate(child: &mut Child, pid: u32) -> (Duration, Option<i32>) {
         }
         if t.elapsed() > Duration::from_secs(10) {
             let _ = child.kill();
-            panic!("still running 10 s after SIGTERM");
+            panic!("still running 10 s after SIG{signal}");
         }
         std::thread::sleep(Duration::from_millis(20));
     }
 }
 
 #[test]
-fn sigterm_ends_the_server_within_2_s_mid_frame() {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tvr"))
-        .args(["serve", "synthetic:41x41x41"])
-        .args(HUGE)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let _viewer = open_viewer(&mut child);
-    // The viewer's first frame is now being rendered.
-    std::thread::sleep(Duration::from_millis(500));
-    assert!(
-        child.try_wait().unwrap().is_none(),
-        "the server ended early"
-    );
-    let pid = child.id();
-    let (took, code) = terminate(&mut child, pid);
-    assert!(
-        took < Duration::from_secs(2),
-        "ended {took:?} after SIGTERM"
-    );
-    assert_eq!(code, Some(0));
+fn sigterm_and_sigint_end_the_server_within_2_s_mid_frame() {
+    for signal in ["TERM", "INT"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tvr"))
+            .args(["serve", "synthetic:41x41x41"])
+            .args(HUGE)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let _viewer = open_viewer(&mut child);
+        // The viewer's first frame is now being rendered.
+        std::thread::sleep(Duration::from_millis(500));
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the server ended early"
+        );
+        let pid = child.id();
+        let (took, code) = terminate(&mut child, pid, signal);
+        assert!(
+            took < Duration::from_secs(2),
+            "ended {took:?} after SIG{signal}"
+        );
+        assert_eq!(code, Some(0), "SIG{signal}");
+    }
 }
 
 /// Under `mpirun -np 2`, SIGTERM to the launcher ends every rank within
@@ -113,7 +115,7 @@ fn sigterm_ends_the_server_under_mpirun_within_2_s_mid_frame() {
     std::thread::sleep(Duration::from_millis(500));
     assert!(child.try_wait().unwrap().is_none(), "mpirun ended early");
     let pid = child.id();
-    let (took, _) = terminate(&mut child, pid);
+    let (took, _) = terminate(&mut child, pid, "TERM");
     assert!(
         took < Duration::from_secs(2),
         "mpirun ended {took:?} after SIGTERM"
