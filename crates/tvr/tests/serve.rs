@@ -94,8 +94,23 @@ fn sigterm_and_sigint_end_the_server_within_2_s_mid_frame() {
     }
 }
 
+/// The ranks of the mpirun test still running: processes whose command
+/// line names the test's own volume, but for mpirun (`launcher`).
+fn ranks_left(launcher: u32) -> usize {
+    let o = Command::new("pgrep")
+        .args(["-f", "tvr serve synthetic:40x41x42 --port"])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter(|p| p.trim() != launcher.to_string())
+        .count()
+}
+
 /// Under `mpirun -np 2`, SIGTERM to the launcher ends every rank within
-/// 2 s, mid-frame (mpirun passes the signal on; the ranks do not catch it).
+/// 2 s, mid-frame (mpirun passes the signal on, then kills after its
+/// `odls_base_sigkill_timeout`, 1 s); mpirun itself then takes its own
+/// time to tear down (1.7 s here on a loaded host), bounded at 5 s.
 #[test]
 fn sigterm_ends_the_server_under_mpirun_within_2_s_mid_frame() {
     let mut child = Command::new("mpirun")
@@ -112,23 +127,42 @@ fn sigterm_ends_the_server_under_mpirun_within_2_s_mid_frame() {
         .spawn()
         .unwrap();
     let _viewer = open_viewer(&mut child);
+    // Whatever fails below, no rank outlives the test.
+    struct Reap;
+    impl Drop for Reap {
+        fn drop(&mut self) {
+            let _ = Command::new("pkill")
+                .args(["-KILL", "-f", "synthetic:40x41x42 --port"])
+                .status();
+        }
+    }
+    let _reap = Reap;
     std::thread::sleep(Duration::from_millis(500));
     assert!(child.try_wait().unwrap().is_none(), "mpirun ended early");
     let pid = child.id();
-    let (took, _) = terminate(&mut child, pid, "TERM");
-    assert!(
-        took < Duration::from_secs(2),
-        "mpirun ended {took:?} after SIGTERM"
-    );
-    // No rank outlives it.
-    std::thread::sleep(Duration::from_millis(200));
-    let left = Command::new("pgrep")
-        .args(["-f", "synthetic:40x41x42 --port"])
-        .output()
+    assert_eq!(ranks_left(pid), 2, "the two ranks are not running");
+    let t = Instant::now();
+    let st = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
         .unwrap();
-    assert!(
-        left.stdout.is_empty(),
-        "ranks still running: {}",
-        String::from_utf8_lossy(&left.stdout)
-    );
+    assert!(st.success());
+    while ranks_left(pid) > 0 {
+        assert!(
+            t.elapsed() < Duration::from_secs(2),
+            "{} rank(s) still running 2 s after SIGTERM",
+            ranks_left(pid)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if t.elapsed() > Duration::from_secs(5) {
+            let _ = child.kill();
+            panic!("mpirun still running 5 s after SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
