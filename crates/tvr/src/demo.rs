@@ -4,10 +4,11 @@
 //! a dense torus).
 
 use crate::cli::SceneFlags;
-use crate::{output, start};
+use crate::start;
 use std::path::Path;
 use std::time::Instant;
 use tvr_composite::Comm;
+use tvr_engine::output;
 use tvr_error::Result;
 use tvr_scene::{Scene, TransferSource};
 use tvr_transfer::{Curve, TransferFunction};

@@ -8,7 +8,6 @@ mod bench;
 mod cli;
 mod demo;
 mod info;
-mod output;
 mod render;
 mod serve;
 mod start;

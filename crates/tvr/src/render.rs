@@ -2,9 +2,10 @@
 //! `--orbit N` frames around the azimuth into a folder.
 
 use crate::cli::{load_scene, SceneFlags};
-use crate::{output, start};
+use crate::start;
 use std::path::Path;
 use tvr_composite::Comm;
+use tvr_engine::output;
 use tvr_error::{FileError, Result};
 
 /// Runs `tvr render` on every rank of `comm`; rank 0 writes.

@@ -1,5 +1,6 @@
 //! Writing frames: `.png` (8-bit RGB over the background) and `.npy`
-//! (`<f4`, H × W × 4, premultiplied, before the background). Files are
+//! (`<f4`, H × W × 4, premultiplied, before the background), for the
+//! binary and the Python package alike. Files are
 //! written beside their destination and renamed into place, so a failed
 //! run never leaves a partial file.
 
