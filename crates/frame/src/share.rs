@@ -77,10 +77,10 @@ pub fn prepare(
     if scene.flipped {
         (flo[2], fhi[2]) = (nz - hhi[2], nz - hlo[2]);
     }
-    let sub = scene.read_box(flo, fhi)?;
-    let mut held = sub.volume;
+    // Borrowed for a whole volume in memory: no copy before the densities.
+    let mut held = scene.voxels(flo, fhi)?;
     if scene.flipped {
-        held.flip_z();
+        held.to_mut().flip_z();
     }
     held.stats()?; // a NaN or infinite voxel is an error naming the file
                    // Owned voxels, in the held box's own indices.

@@ -10,10 +10,12 @@ mod toml_scene;
 
 pub use camera::{Basis, Camera, Up, MAX_ELEVATION, MAX_IMAGE_SIDE};
 pub use glam::DVec3;
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 pub use tvr_error::{FileError, Result};
 use tvr_transfer::{Curve, TransferFunction};
-use tvr_volume::{Header, ReadOptions, SubVolume};
+use tvr_volume::{Header, ReadOptions, SubVolume, Volume};
 
 /// Where the light comes from: the direction *toward* the light.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,6 +177,33 @@ pub enum TransferSource {
     Auto,
 }
 
+/// A volume already in memory (an array handed over by the Python
+/// package, or a file read once), which a scene reads its voxels from
+/// instead of its `volume` file: the same header, boxes and
+/// normalisation as a file's. Scenes compare it by identity.
+#[derive(Clone)]
+pub struct InMemory(pub Arc<Volume>);
+
+impl std::fmt::Debug for InMemory {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Not the voxels: a scene's debug output stays a few lines.
+        let v = &self.0;
+        write!(
+            f,
+            "InMemory({:?} {:?} {})",
+            v.path,
+            v.dims,
+            v.voxel_type().name()
+        )
+    }
+}
+
+impl PartialEq for InMemory {
+    fn eq(&self, o: &InMemory) -> bool {
+        Arc::ptr_eq(&self.0, &o.0)
+    }
+}
+
 /// Everything a frame needs to know, before the data is read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
@@ -197,6 +226,9 @@ pub struct Scene {
     /// Lines of the scene file that name the volume and the four curves
     /// (seed config: 1 and 2–5), so a missing file is traced to its line.
     pub lines: Option<[usize; 5]>,
+    /// The volume in memory, when the voxels come from there rather than
+    /// from the `volume` file.
+    pub memory: Option<InMemory>,
 }
 
 /// Command-line settings that override the scene file.
@@ -272,6 +304,16 @@ impl Scene {
             light: Light::default(),
             render: Render::default(),
             lines: None,
+            memory: None,
+        }
+    }
+
+    /// A scene of one volume in memory with every default; messages name
+    /// the volume's `path`.
+    pub fn for_memory(volume: Arc<Volume>) -> Scene {
+        Scene {
+            memory: Some(InMemory(volume.clone())),
+            ..Scene::for_volume(&volume.path)
         }
     }
 
@@ -421,6 +463,9 @@ impl Scene {
     /// The header of the scene's volume (dims, type, extent); an error
     /// about the file as a whole names the scene line that names it.
     pub fn read_header(&self) -> Result<Header> {
+        if let Some(m) = &self.memory {
+            return Ok(m.0.header());
+        }
         tvr_volume::read_header(&self.volume).map_err(|e| self.traced(e, &self.volume, 0))
     }
 
@@ -428,8 +473,21 @@ impl Scene {
     /// `flipped`), reading no more of the file than the box needs; errors
     /// traced as [`Scene::read_header`]'s.
     pub fn read_box(&self, lo: [usize; 3], hi: [usize; 3]) -> Result<SubVolume> {
+        if let Some(m) = &self.memory {
+            return m.0.sub_volume(lo, hi);
+        }
         tvr_volume::read_volume_box(&self.volume, lo, hi, &ReadOptions::default())
             .map_err(|e| self.traced(e, &self.volume, 0))
+    }
+
+    /// The voxels of [`Scene::read_box`]: the volume in memory itself
+    /// when the box is all of it (no copy before the densities), else the
+    /// box read.
+    pub fn voxels(&self, lo: [usize; 3], hi: [usize; 3]) -> Result<Cow<'_, Volume>> {
+        match &self.memory {
+            Some(m) if lo == [0; 3] && hi == m.0.dims => Ok(Cow::Borrowed(&*m.0)),
+            _ => Ok(Cow::Owned(self.read_box(lo, hi)?.volume)),
+        }
     }
 
     /// The transfer function: the scene's curves, or the automatic one from
@@ -633,6 +691,27 @@ gpu = 1
             ..Default::default()
         };
         assert!(s.apply(&o).is_err());
+    }
+
+    #[test]
+    fn a_volume_in_memory_is_read_as_a_file() {
+        let v = Volume::from_samples(
+            [2, 2, 1],
+            [1.0, 2.0, 1.0],
+            tvr_volume::Samples::U8(vec![1, 2, 3, 4]),
+            "array",
+        )
+        .unwrap();
+        let s = Scene::for_memory(Arc::new(v));
+        assert_eq!(s.read_header().unwrap().extent, [2.0, 4.0, 1.0]);
+        assert!(matches!(
+            s.voxels([0; 3], [2, 2, 1]).unwrap(),
+            Cow::Borrowed(_)
+        ));
+        let b = s.voxels([0, 1, 0], [2, 2, 1]).unwrap();
+        assert_eq!(b.samples, tvr_volume::Samples::U8(vec![3, 4]));
+        assert_eq!(s, s.clone());
+        assert!(s.read_box([0; 3], [3, 2, 1]).is_err());
     }
 
     #[test]

@@ -301,6 +301,62 @@ impl Volume {
         })
     }
 
+    /// What [`read_header`] says of a file, for a volume in memory.
+    pub fn header(&self) -> Header {
+        Header {
+            dims: self.dims,
+            voxel_type: self.voxel_type(),
+            extent: self.extent,
+            spacing: self.spacing,
+        }
+    }
+
+    /// Voxels `[lo, hi)` of a volume in memory, as [`read_volume_box`]
+    /// gives them of a file: a copy with the whole volume's spacing and
+    /// extent; a box that is empty or reaches outside the dims is an error
+    /// naming the volume.
+    pub fn sub_volume(&self, lo: [usize; 3], hi: [usize; 3]) -> Result<SubVolume> {
+        if (0..3).any(|a| lo[a] >= hi[a] || hi[a] > self.dims[a]) {
+            return Err(FileError::new(
+                &self.path,
+                format!(
+                    "voxels {lo:?}..{hi:?} are not a box inside dims {:?}",
+                    self.dims
+                ),
+            ));
+        }
+        let [nx, ny, _] = self.dims;
+        macro_rules! rows {
+            ($v:expr) => {
+                (lo[2]..hi[2])
+                    .flat_map(|k| (lo[1]..hi[1]).map(move |j| nx * (j + ny * k)))
+                    .flat_map(|row| $v[row + lo[0]..row + hi[0]].iter().copied())
+                    .collect()
+            };
+        }
+        let samples = match &self.samples {
+            Samples::U8(v) => Samples::U8(rows!(v)),
+            Samples::I8(v) => Samples::I8(rows!(v)),
+            Samples::U16(v) => Samples::U16(rows!(v)),
+            Samples::I16(v) => Samples::I16(rows!(v)),
+            Samples::U32(v) => Samples::U32(rows!(v)),
+            Samples::I32(v) => Samples::I32(rows!(v)),
+            Samples::F32(v) => Samples::F32(rows!(v)),
+            Samples::F64(v) => Samples::F64(rows!(v)),
+        };
+        Ok(SubVolume {
+            volume: Volume {
+                dims: std::array::from_fn(|a| hi[a] - lo[a]),
+                spacing: self.spacing,
+                extent: self.extent,
+                samples,
+                path: self.path.clone(),
+            },
+            full_dims: self.dims,
+            origin: lo,
+        })
+    }
+
     /// Mirrors the volume along z (`flipped` in the seed's config).
     pub fn flip_z(&mut self) {
         let [nx, ny, nz] = self.dims;
@@ -397,6 +453,18 @@ mod tests {
         v.flip_z();
         assert_eq!(v.samples, Samples::U8(vec![5, 6, 3, 4, 1, 2]));
         assert_eq!(v.normalised_size(), [1.0 / 3.0, 1.0 / 6.0, 1.0]);
+    }
+
+    #[test]
+    fn a_box_in_memory_is_the_box_of_the_grid() {
+        let v = vol(Samples::U16((0..6).collect()));
+        let b = v.sub_volume([1, 0, 1], [2, 1, 3]).unwrap();
+        assert_eq!(b.volume.samples, Samples::U16(vec![3, 5]));
+        assert_eq!((b.full_dims, b.origin), ([2, 1, 3], [1, 0, 1]));
+        assert_eq!(b.volume.extent, v.extent);
+        assert!(v.sub_volume([0, 0, 0], [3, 1, 3]).is_err());
+        assert!(v.sub_volume([1, 0, 0], [1, 1, 3]).is_err());
+        assert_eq!(v.header().dims, [2, 1, 3]);
     }
 
     #[test]
