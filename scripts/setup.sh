@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what a fresh Debian 12 machine lacks to build and test
 # translucentvr: a C toolchain, libclang (for the MPI bindings), OpenMPI,
-# Vulkan on the CPU (lavapipe, for the GPU renderer's tests) and Rust.
+# Vulkan on the CPU (lavapipe, for the GPU renderer's tests), python3 with
+# venv (the Python package's tests) and Rust.
 # Idempotent: installs only what is missing. Needs root or sudo for apt.
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
@@ -16,6 +17,10 @@ command -v mpirun >/dev/null 2>&1 || need+=(openmpi-bin)
 # libclang.so itself: libclang-cpp (which other packages pull in) does not serve bindgen.
 compgen -G "/usr/lib/llvm-*/lib/libclang.so" >/dev/null || need+=(libclang-dev clang)
 command -v python3 >/dev/null 2>&1 || need+=(python3)
+# The Python package's tests make a venv (Debian splits ensurepip out).
+if ! command -v python3 >/dev/null 2>&1 || ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
+    need+=(python3-venv)
+fi
 # The GPU renderer's tests run on lavapipe, Mesa's Vulkan on the CPU.
 compgen -G "/usr/share/vulkan/icd.d/lvp_icd.*.json" >/dev/null || need+=(mesa-vulkan-drivers)
 compgen -G "/usr/lib/*/libvulkan.so.1" >/dev/null || need+=(libvulkan1)

@@ -2,7 +2,8 @@
 # Runs every test of translucentvr: the Cargo workspace (unit tests, readers
 # on the real data sets, the renderer against its reference, the command
 # line, distributed frames under mpirun), the browser viewer in headless
-# Chromium (tests-web/run.sh) and the launcher on a real one-node SLURM
+# Chromium (tests-web/run.sh), the Python package (tests-python/run.sh)
+# and the launcher on a real one-node SLURM
 # cluster started on this host (as root). Ends with one line
 # `tests: N passed, N failed`.
 #
@@ -72,6 +73,8 @@ else
 fi
 # The viewer in real headless Chromium (installs chromium and playwright-core).
 suite "$root/tests-web/run.sh"
+# The Python package against the binary (a venv in tests-python/.venv).
+suite env TVR="$root/target/release/tvr" "$root/tests-python/run.sh"
 if [ "$(id -u)" -eq 0 ]; then
     # The launcher on a real one-node SLURM cluster started here.
     suite env TVR="$root/target/release/tvr" "$root/tests-slurm/run.sh"

@@ -1,0 +1,92 @@
+"""The rest of the API: reading, statistics, curves, the Renderer, PNGs."""
+
+import json
+
+import numpy as np
+import pytest
+
+import translucentvr as tvr
+from conftest import data_file, same, tvr, tvr_npy  # noqa: F811
+
+tvr_cli = tvr
+import translucentvr as tvr  # noqa: E402,F811
+
+
+def test_read_matches_tvr_info():
+    import conftest
+
+    for rel in ["fuel/fuel.nii.gz", "headsq_quarter/headsq_quarter.nhdr"]:
+        path = data_file(rel, "test_read_matches_tvr_info")
+        info = json.loads(conftest.tvr("info", path, "--json").stdout)
+        v = tvr.read(path)
+        assert list(v.dims) == info["dims"]
+        assert v.shape == tuple(reversed(info["dims"]))
+        assert str(v.dtype) == info.get("type", info.get("voxel_type", str(v.dtype)))
+        for k in ("min", "max", "mean"):
+            assert getattr(v, k) == pytest.approx(info[k], rel=1e-12) if k in info else True
+        assert v.array.shape == v.shape and not v.array.flags.writeable
+        h = v.histogram(64)
+        assert h.sum() == np.prod(v.dims)
+
+
+def test_transfer_functions_round_trip(tmp_path):
+    import conftest
+
+    cfg = data_file("seed_format/cthead/cthead.cfg", "test_transfer_functions_round_trip")
+    tf = tvr.TransferFunction.read(cfg)
+    assert isinstance(tf, tvr.TransferFunction) and len(tf.alpha) >= 1
+    files = tf.save(tmp_path / "Copy")
+    assert [p.name if hasattr(p, "name") else str(p).split("/")[-1] for p in files] == [
+        "CopyRed.curve", "CopyGreen.curve", "CopyBlue.curve", "CopyAlpha.curve"]
+    assert tvr.TransferFunction.read(files) == tf
+    # The same curves given in code render the config's picture.
+    flags = ["--width", 48, "--height", 48, "--slices", 32, "--shadow-res", 48]
+    want = tvr_npy(tmp_path, cfg, *flags)
+    again = tvr.TransferFunction(tf.red, tf.green, tf.blue, tf.alpha)
+    got = tvr.render(tvr.Scene.read(cfg), again, width=48, height=48, slices=32, shadow_res=48, backend="cpu")
+    assert same(got, want)
+    assert tf(0.5) == again(0.5)
+    cm = tvr.TransferFunction.from_colormap(np.array([[0, 0, 1], [1, 1, 0], [1, 0, 0]]), opacity=[(0.2, 0), (1, 0.5)])
+    assert cm.red == [(0.0, 0.0), (0.5, 1.0), (1.0, 1.0)] and cm.alpha == [(0.2, 0.0), (1.0, 0.5)]
+    with pytest.raises(ValueError):
+        tvr.TransferFunction.from_colormap(np.zeros((4, 2)))
+
+
+def test_renderer_orbit_and_stats(tmp_path):
+    path = data_file("fuel/fuel.nii.gz", "test_renderer_orbit_and_stats")
+    vol = tvr.read(path)
+    r = tvr.Renderer(vol, width=40, height=40, slices=24, shadow_res=40, backend="cpu")
+    assert r.backend == "cpu" and r.last_stats is None and r.dims == vol.dims
+    frames = list(r.orbit(3, elevation=10))
+    assert len(frames) == 3
+    for i, f in enumerate(frames):
+        want = tvr_npy(tmp_path, path, "--width", 40, "--height", 40, "--slices", 24, "--shadow-res", 40,
+                       "--elevation", 10, "--azimuth", 120 * i)
+        assert same(f, want), i
+    s = r.last_stats
+    assert s["samples"] > 0 and s["frame_ms"] > 0 and set(s) >= {"pass1_ms", "pass2_ms", "pass3_ms"}
+    # A later frame may change the slices; the prepared volume stays.
+    assert same(r.render(slices=31), tvr_npy(tmp_path, path, "--width", 40, "--height", 40, "--slices", 31,
+                                               "--shadow-res", 40))
+    with pytest.raises(ValueError, match="range is fixed"):
+        r.render(range=(0, 10))
+
+
+def test_png_is_the_binarys(tmp_path):
+    import conftest
+
+    cfg = data_file("seed_format/nucleon/nucleon.cfg", "test_png_is_the_binarys")
+    img = tvr.render(tvr.Scene.read(cfg), width=40, height=30, slices=30, background=(0.2, 0.3, 0.4), backend="cpu")
+    png = tmp_path / "tvr.png"
+    conftest.tvr("render", cfg, "-o", png, "--width", 40, "--height", 30, "--slices", 30,
+                 "--background", "0.2,0.3,0.4", "--backend", "cpu")
+    mine = tmp_path / "mine.png"
+    tvr.save_png(img, mine)
+    assert mine.read_bytes() == png.read_bytes()
+    assert img._repr_png_() == png.read_bytes()
+    rgb = tvr.to_rgb8(img)
+    assert rgb.shape == (30, 40, 3) and rgb.dtype == np.uint8
+    # np.asarray is the plain array, no copy.
+    a = np.asarray(img)
+    assert type(a) is np.ndarray and np.shares_memory(a, img)
+    assert img[0]._repr_png_() is None  # a row is no longer a frame
