@@ -90,3 +90,39 @@ def test_png_is_the_binarys(tmp_path):
     a = np.asarray(img)
     assert type(a) is np.ndarray and np.shares_memory(a, img)
     assert img[0]._repr_png_() is None  # a row is no longer a frame
+
+
+def test_gpu_backend_draws_the_cpu_picture(tmp_path):
+    """backend="gpu" (lavapipe here) draws the CPU's picture within the
+    bound the Rust tests hold it to (1e-3), frame after frame."""
+    import os
+
+    path = data_file("headsq_quarter/headsq_quarter.nhdr", "test_gpu_backend_draws_the_cpu_picture")
+    vol = tvr.read(path)
+    kw = dict(width=48, height=40, slices=40, shadow_res=48)
+    try:
+        gpu = tvr.Renderer(vol, backend="gpu", **kw)
+    except ValueError as e:
+        if "adapter" not in str(e) and "Vulkan" not in str(e):
+            raise
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"no Vulkan adapter under CI=true: {e}")
+        pytest.skip(f"no Vulkan adapter: {e}")
+    assert gpu.backend.startswith("gpu: ")
+    cpu = tvr.Renderer(vol, backend="cpu", **kw)
+    for az in (0, 100):
+        g, c = np.asarray(gpu.render(azimuth=az)), np.asarray(cpu.render(azimuth=az))
+        assert c.any() and np.abs(g - c).max() <= 1e-3, (az, np.abs(g - c).max())
+
+
+def test_colormap_by_name():
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        with pytest.raises(ImportError, match="needs matplotlib"):
+            tvr.TransferFunction.from_colormap("viridis")
+        return
+    tf = tvr.TransferFunction.from_colormap("viridis", opacity=[(0, 0), (1, 0.4)], points=5)
+    assert len(tf.red) == 5 and tf.alpha == [(0.0, 0.0), (1.0, 0.4)]
+    with pytest.raises(ValueError, match="not a matplotlib colormap"):
+        tvr.TransferFunction.from_colormap("no-such-map")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import translucentvr as tvr
-from conftest import data_file, tvr_error
+from conftest import data_file, same, tvr_error, tvr_npy
 
 
 def test_bad_arrays():
@@ -84,7 +84,6 @@ def test_bad_settings_say_what_the_flag_says(tmp_path):
     for kw, flags in [
         (dict(width=0), ["--width", "0"]),
         (dict(slices=0), ["--slices", "0"]),
-        (dict(elevation=95.0, backend="cpu"), None),
         (dict(shadow_res=100000), ["--shadow-res", "100000"]),
         (dict(ambient=-1.0), ["--ambient=-1"]),
     ]:
@@ -92,6 +91,11 @@ def test_bad_settings_say_what_the_flag_says(tmp_path):
             tvr.render(tvr.Scene.read(nrrd), **kw)
         if flags:
             assert str(e.value) == tvr_error("render", nrrd, "-o", tmp_path / "x.npy", *flags)
+    # Beyond ±89.9° the elevation is clamped with the command line's warning.
+    with pytest.warns(UserWarning, match=r"--elevation 95 is beyond ±89.9°; using 89.9"):
+        img = tvr.render(tvr.Scene.read(nrrd), elevation=95, width=24, height=24, slices=20, backend="cpu")
+    want = tvr_npy(tmp_path, nrrd, "--elevation", 95, "--width", 24, "--height", 24, "--slices", 20)
+    assert same(img, want)
     with pytest.raises(ValueError, match="up"):
         tvr.render(vol, up="sideways")
     with pytest.raises(ValueError, match="backend"):

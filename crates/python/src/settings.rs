@@ -129,5 +129,15 @@ pub fn overrides(what: &str, kw: Option<&Bound<'_, PyDict>>, fixed: bool) -> PyR
         }
     }
     o.light = light;
+    if let Some(w) = o.clamp_elevation() {
+        // The command line's warning, as a Python warning.
+        let py = kw.py();
+        PyErr::warn(
+            py,
+            &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+            &std::ffi::CString::new(w)?,
+            1,
+        )?;
+    }
     Ok(o)
 }

@@ -274,6 +274,19 @@ pub struct Overrides {
     pub gpu: Option<usize>,
 }
 
+impl Overrides {
+    /// Clamps an elevation beyond ±[`MAX_ELEVATION`] to it, returning the
+    /// warning to show (the command line's and the Python package's).
+    pub fn clamp_elevation(&mut self) -> Option<String> {
+        let e = self.elevation.filter(|e| e.abs() > MAX_ELEVATION)?;
+        let c = e.clamp(-MAX_ELEVATION, MAX_ELEVATION);
+        self.elevation = Some(c);
+        Some(format!(
+            "--elevation {e} is beyond ±{MAX_ELEVATION}°; using {c}"
+        ))
+    }
+}
+
 /// File extensions that name a volume rather than a scene.
 fn is_volume_name(path: &Path) -> bool {
     if path.to_str().is_some_and(|s| s.starts_with("synthetic:")) {

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use tvr_composite::Compositor;
 use tvr_error::Result;
-use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, Up, MAX_ELEVATION};
+use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, Up};
 
 #[derive(Parser)]
 #[command(
@@ -189,19 +189,19 @@ impl SceneFlags {
     /// The flags as overrides of the scene file (an elevation beyond the
     /// limit is clamped, with a warning).
     pub fn overrides(&self) -> Overrides {
-        let mut elevation = self.elevation;
-        if let Some(e) = elevation {
-            if e.abs() > MAX_ELEVATION {
-                let c = e.clamp(-MAX_ELEVATION, MAX_ELEVATION);
-                eprintln!("tvr: warning: --elevation {e} is beyond ±{MAX_ELEVATION}°; using {c}");
-                elevation = Some(c);
-            }
+        let mut o = self.unclamped();
+        if let Some(w) = o.clamp_elevation() {
+            eprintln!("tvr: warning: {w}");
         }
+        o
+    }
+
+    fn unclamped(&self) -> Overrides {
         Overrides {
             width: self.width,
             height: self.height,
             azimuth: self.azimuth,
-            elevation,
+            elevation: self.elevation,
             distance: self.distance,
             fov: self.fov,
             up: self.up,
