@@ -77,10 +77,10 @@ pub fn prepare(
     for a in (0..3).filter(|&a| mirror[a]) {
         (flo[a], fhi[a]) = (full_dims[a] - hhi[a], full_dims[a] - hlo[a]);
     }
-    let sub = scene.read_box(flo, fhi)?;
-    let mut held = sub.volume;
+    // Borrowed for a whole volume in memory: no copy before the densities.
+    let mut held = scene.voxels(flo, fhi)?;
     for a in (0..3).filter(|&a| mirror[a]) {
-        held.flip(a);
+        held.to_mut().flip(a);
     }
     held.stats()?; // a NaN or infinite voxel is an error naming the file
                    // Owned voxels, in the held box's own indices.
