@@ -55,6 +55,9 @@ def test_transfer_functions_round_trip(tmp_path):
 def test_renderer_orbit_and_stats(tmp_path):
     path = data_file("fuel/fuel.nii.gz", "test_renderer_orbit_and_stats")
     vol = tvr.read(path)
+    # Its NIfTI sform declares RAS: read keeps it, so the frames below are
+    # tvr render's of the file, superior up, facing anterior.
+    assert vol.orientation == "RAS"
     r = tvr.Renderer(vol, width=40, height=40, slices=24, shadow_res=40, backend="cpu")
     assert r.backend == "cpu" and r.last_stats is None and r.dims == vol.dims
     frames = list(r.orbit(3, elevation=10))

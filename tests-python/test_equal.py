@@ -96,7 +96,9 @@ def test_pynrrd_and_simpleitk_arrays_equal_tvr_render_of_the_file(rel, tmp_path)
     nrrd = pytest.importorskip("nrrd")
     sitk = pytest.importorskip("SimpleITK")
     path = data_file(rel, "test_pynrrd_and_simpleitk_arrays_equal_tvr_render_of_the_file")
-    want = tvr_npy(tmp_path, path, *SMALL_FLAGS, "--azimuth", 70)
+    # An array declares no orientation: both sides name the up axis (the
+    # file's own default view is tvr.read's, tested apart).
+    want = tvr_npy(tmp_path, path, *SMALL_FLAGS, "--azimuth", 70, "--up", "+z")
 
     data, header = nrrd.read(str(path), index_order="C")  # z, y, x
     if "spacings" in header:
@@ -104,13 +106,13 @@ def test_pynrrd_and_simpleitk_arrays_equal_tvr_render_of_the_file(rel, tmp_path)
     else:
         spacing = tuple(float(np.linalg.norm(d)) for d in header["space directions"])
     vol = tvr.Volume(data, spacing=spacing, axes="zyx")
-    assert same(tvr.render(vol, **SMALL, azimuth=70), want)
+    assert same(tvr.render(vol, **SMALL, azimuth=70, up="+z"), want)
 
     image = sitk.ReadImage(str(path))
     array = sitk.GetArrayViewFromImage(image)  # z, y, x
     vol = tvr.Volume(array, spacing=image.GetSpacing(), axes="zyx")
     assert vol.dims == image.GetSize()
-    assert same(tvr.render(vol, **SMALL, azimuth=70), want)
+    assert same(tvr.render(vol, **SMALL, azimuth=70, up="+z"), want)
 
 
 def blob(shape_zyx, dtype):

@@ -189,6 +189,8 @@ impl PyRenderer {
             let v = v.get();
             let mut s = Scene::for_memory(v.vol.clone());
             s.range = v.range;
+            // A volume read from a file keeps that file's default view.
+            s.set_orientation(v.orientation);
             s
         } else {
             return Err(PyTypeError::new_err(format!(

@@ -26,6 +26,9 @@ pub struct PyVolume {
     pub vol: Arc<Volume>,
     /// The normalisation range in stored units; `None`: the default.
     pub range: Option<(f64, f64)>,
+    /// What the file it was read from declares about its axes (an array
+    /// declares nothing), so that it renders with the file's default view.
+    pub orientation: Option<tvr_volume::Orientation>,
     stats: Stats,
 }
 
@@ -43,6 +46,7 @@ impl PyVolume {
         Ok(PyVolume {
             vol: Arc::new(vol),
             range,
+            orientation: None,
             stats,
         })
     }
@@ -196,6 +200,14 @@ impl PyVolume {
             .call1((self.vol.voxel_type().name(),))
     }
 
+    /// Where the voxel axes point, as the file read declares it: axis
+    /// codes such as "RAS" or "LPS" (nibabel's aff2axcodes), or None (an
+    /// array, or a file that declares nothing). `tvr info`'s orientation.
+    #[getter]
+    fn orientation(&self) -> Option<String> {
+        self.orientation.and_then(|o| o.snap()).map(|s| s.code())
+    }
+
     /// Spacing between voxel centres along x, y, z.
     #[getter]
     fn spacing(&self) -> (f64, f64, f64) {
@@ -304,6 +316,15 @@ impl PyVolume {
 /// every format `tvr info` reads, by the same readers.
 #[pyfunction]
 pub fn read(py: Python<'_>, path: PathBuf) -> PyResult<PyVolume> {
-    let vol = py.detach(|| tvr_volume::read_volume(&path)).py()?;
-    PyVolume::new_checked(vol, None)
+    let (vol, header) = py
+        .detach(|| {
+            Ok::<_, tvr_error::FileError>((
+                tvr_volume::read_volume(&path)?,
+                tvr_volume::read_header(&path)?,
+            ))
+        })
+        .py()?;
+    let mut v = PyVolume::new_checked(vol, None)?;
+    v.orientation = header.orientation;
+    Ok(v)
 }

@@ -407,11 +407,14 @@ impl Scene {
     /// left to the volume's read to report (with the scene line that names
     /// it), so a scene loads as before.
     pub fn orient(&mut self) {
-        self.orientation = self
-            .read_header()
-            .ok()
-            .and_then(|h| h.orientation)
-            .and_then(|o| o.snap());
+        let o = self.read_header().ok().and_then(|h| h.orientation);
+        self.set_orientation(o);
+    }
+
+    /// [`Scene::orient`] with the orientation given (a volume in memory
+    /// read from a file keeps the file's): `None` declares nothing.
+    pub fn set_orientation(&mut self, orientation: Option<tvr_volume::Orientation>) {
+        self.orientation = orientation.and_then(|o| o.snap());
         if let (Some(o), false) = (&self.orientation, self.up_named) {
             self.camera.up = up_of(o.up());
             self.camera.front = Some(up_of(o.front()));

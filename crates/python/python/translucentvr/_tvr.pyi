@@ -38,6 +38,12 @@ class Volume:
     def dtype(self) -> np.dtype:
         """The stored type."""
     @property
+    def orientation(self) -> Optional[str]:
+        """Axis codes ("RAS", "LPS", ...) of the file read, as ``tvr info``
+        prints them; None for an array or a file that declares nothing. A
+        volume read from an oriented file renders with the file's default
+        view (superior up, facing anterior), as ``tvr render`` does."""
+    @property
     def spacing(self) -> Tuple[float, float, float]:
         """Spacing along x, y, z."""
     @property
