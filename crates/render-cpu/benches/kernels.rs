@@ -133,9 +133,10 @@ fn render_pass_64cube_128px(b: Bencher, skip: bool) {
 #[divan::bench]
 fn scattering_blur_512(b: Bencher) {
     let res = 512;
-    let t: Vec<f64> = (0..res * res)
+    let t: Vec<f32> = (0..res * res)
         .map(|i| {
-            ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11) as f64 / (1u64 << 53) as f64
+            (((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11) as f64 / (1u64 << 53) as f64)
+                as f32
         })
         .collect();
     let mut light = LightBuffer { res, t };

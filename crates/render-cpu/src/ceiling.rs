@@ -23,12 +23,8 @@ pub fn trilinear_rate(n: usize, per_thread: usize, voxels: Voxels) -> f64 {
     let data = grid(n);
     let field = plain(&data, n);
     // The passes' vector samplers read the bricked copy, as in a frame.
-    let bricks =
-        (crate::Simd::Avx512.available() > crate::Simd::Scalar).then(|| bricked(&field, voxels));
-    let field = match &bricks {
-        Some(b) => field.with_bricks(b),
-        None => field,
-    };
+    let bricks = bricked(&field, voxels);
+    let field = field.with_bricks(&bricks);
     let threads = rayon::current_num_threads();
     let t = Instant::now();
     let runs: Vec<(f64, usize)> = (0..threads)
@@ -112,62 +108,29 @@ type RowSampler<'a> = Box<dyn FnMut(DVec3, DVec3) -> (f64, usize) + 'a>;
 
 /// The [`RowSampler`] of the passes on `field`, an `n³` grid.
 fn row_sampler<'a>(field: &'a Field<'a>, n: usize) -> RowSampler<'a> {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // The passes' vector samplers, as they run them.
-        let (bricked, bricked16, inv_levels) = field.brick_views();
-        let k = crate::simd::LightKernel {
-            data: field.data,
-            bricked,
-            bricked16,
-            inv_levels,
-            dims: field.dims,
-            origin: field.origin,
-            global: field.global,
-            empty: &[],
-            bricks: crate::field::brick_grid(field.dims),
-            brick_origin: field.origin,
-            xs: &[0.0, f64::INFINITY],
-            alpha0: &[0.0],
-            slope: &[0.0],
-            start: &[0],
-            vlo: [-0.5; 3],
-            vhi: field.global.map(|g| g as f64 - 0.5),
-            closed: [true; 3],
-            stop: 0.0,
-            base: DVec3::ZERO,
-            step: DVec3::ZERO,
-            exponent: 0.0,
-        };
-        let level = crate::Simd::Avx512.available();
-        if k.has_bricks() && k.fits512() && level == crate::Simd::Avx512 {
-            // SAFETY: the CPU has AVX-512 F and VL, and the indices fit.
-            return Box::new(move |first, step| unsafe {
-                crate::simd512::sample_row(&k, first, step, n)
-            });
-        }
-        if k.fits256() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above), and
-            // the indices fit. (The sampler reads the bricked copy, or the
-            // rows where there is none.)
-            return Box::new(move |first, step| unsafe {
-                crate::simd256::sample_row(&k, first, step, n)
-            });
-        }
-        // SAFETY: the CPU has AVX2 and FMA (checked just above).
-        return Box::new(move |first, step| unsafe { row_avx2(field, first, step, n) });
+    // The passes' kernels, as they run them (the widest this CPU has).
+    let (bricked, bricked16, inv_levels) = field.brick_views();
+    let global = field.global;
+    let vol = crate::kernels::Volume::new(
+        bricked,
+        bricked16,
+        inv_levels,
+        field.dims,
+        field.origin,
+        &[],
+        [-0.5; 3],
+        global.map(|g| g as f64 - 0.5),
+        [true; 3],
+    );
+    if let Some(vol) = vol {
+        let backend = crate::kernels::Backend::new(crate::Simd::Avx512);
+        // SAFETY: `Volume::new` checked the view of the whole grid, which
+        // the sampler owns (`[−½, n − ½]³`).
+        return Box::new(move |first, step| unsafe {
+            backend.sample_row(&vol, first, step, n, n as f64)
+        });
     }
     Box::new(move |first, step| row_body(field, first, step, n))
-}
-
-/// [`row_body`] compiled for AVX2 and FMA.
-///
-/// # Safety
-/// The CPU must have AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn row_avx2(field: &Field<'_>, first: DVec3, step: DVec3, n: usize) -> (f64, usize) {
-    row_body(field, first, step, n)
 }
 
 /// A row of `n` samples by the scalar sampler.

@@ -20,13 +20,11 @@
 mod ceiling;
 mod classify;
 mod field;
+mod kernels;
 mod light;
 mod passes;
 pub mod reference;
 mod renderer;
-mod simd;
-mod simd256;
-mod simd512;
 mod spans;
 
 pub use ceiling::trilinear_rate;
@@ -48,15 +46,4 @@ pub(crate) fn uniforms() -> impl FnMut() -> f64 {
         state ^= state << 17;
         (state >> 11) as f64 / (1u64 << 53) as f64
     }
-}
-
-/// Whether this CPU runs the AVX2 + FMA kernels; says so on stderr when
-/// not, for the unit tests that then skip.
-#[cfg(all(test, target_arch = "x86_64"))]
-pub(crate) fn avx2_or_skip() -> bool {
-    let has = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
-    if !has {
-        eprintln!("skipped: this CPU has no AVX2 and FMA");
-    }
-    has
 }

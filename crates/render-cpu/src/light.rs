@@ -11,8 +11,9 @@ use tvr_slicing::LightFrame;
 pub struct LightBuffer {
     /// Resolution `R`.
     pub res: usize,
-    /// `R × R` transmittances.
-    pub t: Vec<f64>,
+    /// `R × R` transmittances (`f32`: the kernels compute in `f32`, and
+    /// ranks exchange `f32` maps).
+    pub t: Vec<f32>,
 }
 
 impl LightBuffer {
@@ -28,13 +29,13 @@ impl LightBuffer {
     pub fn from_f32(res: usize, map: &[f32]) -> LightBuffer {
         LightBuffer {
             res,
-            t: map.iter().map(|&v| v as f64).collect(),
+            t: map.to_vec(),
         }
     }
 
     /// As `f32`, for exchange between ranks.
     pub fn to_f32(&self) -> Vec<f32> {
-        self.t.iter().map(|&v| v as f32).collect()
+        self.t.clone()
     }
 
     /// Bilinear lookup at world point `p`: at `(s, t)` from
@@ -51,8 +52,9 @@ impl LightBuffer {
         let j0 = ti.clamp(0, last) as usize;
         let j1 = (ti + 1).clamp(0, last) as usize;
         let r = self.res;
-        let a = self.t[i0 + r * j0] + fs * (self.t[i1 + r * j0] - self.t[i0 + r * j0]);
-        let b = self.t[i0 + r * j1] + fs * (self.t[i1 + r * j1] - self.t[i0 + r * j1]);
+        let t = |i: usize| self.t[i] as f64;
+        let a = t(i0 + r * j0) + fs * (t(i1 + r * j0) - t(i0 + r * j0));
+        let b = t(i0 + r * j1) + fs * (t(i1 + r * j1) - t(i0 + r * j1));
         a + ft * (b - a)
     }
 
@@ -96,7 +98,7 @@ impl LightBuffer {
             .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
             .collect();
         let sum: f64 = w.iter().sum();
-        let w: Vec<f64> = w.iter().map(|x| x / sum).collect();
+        let w: Vec<f32> = w.iter().map(|x| (x / sum) as f32).collect();
         let tasks = r.div_ceil(8 * rayon::current_num_threads()).max(1);
         // The scratch map's rows a cache line longer than the map's, so
         // that a block's taps (rows `stride` apart) fall in different L1
@@ -106,7 +108,7 @@ impl LightBuffer {
         let mine = &self.t;
         // Row `j` of the map: a row, and the texels of this buffer's that
         // replace a part of it.
-        let input = |j: usize| -> (&[f64], Patched<'_>) {
+        let input = |j: usize| -> (&[f32], Patched<'_>) {
             let (at, mine) = (j * r..(j + 1) * r, &mine[j * r..(j + 1) * r]);
             match src {
                 None => (mine, None),
@@ -138,12 +140,12 @@ type Owned<'a> = &'a [Option<(usize, usize)>];
 
 /// A row of the map: `row`, with `patch.1` in place of its texels from
 /// `patch.0` on.
-type Patched<'a> = Option<(usize, &'a [f64])>;
+type Patched<'a> = Option<(usize, &'a [f32])>;
 
 /// Row `src` (with `patch`) blurred by the taps `w` (`2·radius + 1`,
 /// centred) into `out`, clamp-to-edge: `out[i] = Σ_k w_k ·
 /// src[clamp(i + k − radius)]`, `k` in order. `ext` is scratch.
-fn blur_row(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+fn blur_row(src: &[f32], patch: Patched<'_>, out: &mut [f32], w: &[f32], ext: &mut Vec<f32>) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
@@ -159,17 +161,17 @@ fn blur_row(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ext: &m
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn blur_row_avx2(
-    src: &[f64],
+    src: &[f32],
     patch: Patched<'_>,
-    out: &mut [f64],
-    w: &[f64],
-    ext: &mut Vec<f64>,
+    out: &mut [f32],
+    w: &[f32],
+    ext: &mut Vec<f32>,
 ) {
     blur_row_body(src, patch, out, w, ext)
 }
 
 #[inline(always)]
-fn blur_row_body(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ext: &mut Vec<f64>) {
+fn blur_row_body(src: &[f32], patch: Patched<'_>, out: &mut [f32], w: &[f32], ext: &mut Vec<f32>) {
     let (n, radius) = (src.len(), w.len() / 2);
     // The row (patched) padded with its end texels (clamp-to-edge), then
     // zeros to a whole block: `ext[i + k] = src[clamp(i + k − radius)]`.
@@ -196,7 +198,7 @@ fn blur_row_body(src: &[f64], patch: Patched<'_>, out: &mut [f64], w: &[f64], ex
 /// already, `stride` apart) by the taps `w` into `band` (whole rows of
 /// the output), clamp-to-edge:
 /// `out[j][i] = Σ_k w_k · tmp[clamp(j + k − radius)][i]`, `k` in order.
-fn blur_columns(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
+fn blur_columns(tmp: &[f32], stride: usize, j0: usize, band: &mut [f32], w: &[f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
@@ -211,16 +213,16 @@ fn blur_columns(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f6
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn blur_columns_avx2(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
+unsafe fn blur_columns_avx2(tmp: &[f32], stride: usize, j0: usize, band: &mut [f32], w: &[f32]) {
     blur_columns_body(tmp, stride, j0, band, w)
 }
 
 #[inline(always)]
-fn blur_columns_body(tmp: &[f64], stride: usize, j0: usize, band: &mut [f64], w: &[f64]) {
+fn blur_columns_body(tmp: &[f32], stride: usize, j0: usize, band: &mut [f32], w: &[f32]) {
     let r = tmp.len() / stride;
     let (radius, last) = ((w.len() / 2) as isize, r as isize - 1);
     // Row `j + k − radius` of the map, clamped.
-    let row = |j: usize, k: usize| -> &[f64] {
+    let row = |j: usize, k: usize| -> &[f32] {
         let jj = (j as isize + k as isize - radius).clamp(0, last) as usize;
         &tmp[jj * stride..jj * stride + r]
     };
@@ -251,8 +253,8 @@ const LANES: usize = 32;
 /// `acc[l] += wk · x[l]` for the block's lanes (separate multiply and add,
 /// as the plain loops round).
 #[inline(always)]
-fn tap(acc: &mut [f64; LANES], wk: f64, x: &[f64]) {
-    let x: &[f64; LANES] = x[..LANES].try_into().expect("a whole block");
+fn tap(acc: &mut [f32; LANES], wk: f32, x: &[f32]) {
+    let x: &[f32; LANES] = x[..LANES].try_into().expect("a whole block");
     for (a, &x) in acc.iter_mut().zip(x) {
         *a += wk * x;
     }
@@ -281,7 +283,7 @@ mod tests {
         for &(res, sigma) in &[(9usize, 1.2), (16, 0.1), (33, 2.5), (5, 0.0)] {
             let map = |next: &mut dyn FnMut() -> f64| LightBuffer {
                 res,
-                t: (0..res * res).map(|_| next()).collect(),
+                t: (0..res * res).map(|_| next() as f32).collect(),
             };
             let (mine, other) = (map(&mut next), map(&mut next));
             // Rows wholly `other`'s, or with a span of this buffer's (the
@@ -316,23 +318,28 @@ mod tests {
     }
 
     #[test]
-    fn blur_equals_the_references_plain_loops_bit_for_bit() {
+    fn blur_equals_the_references_plain_loops_within_f32_rounding() {
         let mut next = crate::uniforms();
         // Maps smaller than the kernel, about its size, and larger; widths
         // of under a texel to several.
         for (case, &res) in [0usize, 1, 2, 3, 5, 8, 13, 21, 40, 64].iter().enumerate() {
             for &sigma in &[0.2, 0.7, 1.5, 3.3, 6.0] {
-                let t: Vec<f64> = (0..res * res).map(|_| next()).collect();
+                let t: Vec<f32> = (0..res * res).map(|_| next() as f32).collect();
                 let mut got = LightBuffer { res, t: t.clone() };
                 got.blur(sigma);
-                let mut want = t;
+                let mut want: Vec<f64> = t.iter().map(|&v| v as f64).collect();
                 crate::reference::blur(&mut want, res, sigma);
-                let same = got
+                // The same sums in `f32`: a few units of its last place.
+                let worst = got
                     .t
                     .iter()
                     .zip(&want)
-                    .all(|(a, b)| a.to_bits() == b.to_bits());
-                assert!(same, "case {case}: R = {res}, σ = {sigma}");
+                    .map(|(&a, &b)| (a as f64 - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst < 1e-6,
+                    "case {case}: R = {res}, σ = {sigma}: {worst:e}"
+                );
             }
         }
     }
@@ -341,15 +348,15 @@ mod tests {
     fn blur_conserves_a_constant_and_spreads_a_spike() {
         let mut b = LightBuffer::ones(16);
         b.blur(1.5);
-        assert!(b.t.iter().all(|&v| (v - 1.0).abs() < 1e-12));
+        assert!(b.t.iter().all(|&v| (v - 1.0).abs() < 1e-6));
         let mut b = LightBuffer {
             res: 16,
             t: vec![0.0; 256],
         };
         b.t[8 + 16 * 8] = 1.0;
         b.blur(1.0);
-        let total: f64 = b.t.iter().sum();
-        assert!((total - 1.0).abs() < 1e-12, "mass {total}");
+        let total: f32 = b.t.iter().sum();
+        assert!((total - 1.0).abs() < 1e-6, "mass {total}");
         assert!(b.t[8 + 16 * 8] < 0.5 && b.t[9 + 16 * 8] > 0.0);
     }
 }

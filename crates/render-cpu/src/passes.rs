@@ -2,7 +2,10 @@
 //! slice visiting only the pixels and light texels its polygon covers.
 
 use crate::classify::Classifier;
-use crate::field::Field;
+use crate::field::{Bricks, Field};
+use crate::kernels::{
+    Backend, BlockSlice, Curves, EyeRow, LightRow, LightSlice, Pixels, Volume, MAX_BLOCK,
+};
 use crate::light::{scatter_sigma, LightBuffer};
 use crate::spans::{occupied_boxes, row_spans, RowSpans};
 use crate::{Region, Shading};
@@ -31,30 +34,39 @@ pub struct Options {
     pub simd: Simd,
 }
 
-/// Vector kernels of the row loops, narrowest first.
+/// Kernels of the row loops, narrowest first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Simd {
-    /// The plain loops.
+    /// The plain loops, in `f64` (also where a field is too large for the
+    /// kernels' 32-bit indices).
     Scalar,
-    /// Four `f64` lanes (AVX2 + FMA).
+    /// The kernels in one `f32` lane of plain Rust (any CPU).
+    Portable,
+    /// The kernels in eight `f32` lanes (AVX2 + FMA).
     Avx2,
-    /// Eight `f64` lanes (AVX-512 F + VL).
+    /// The kernels in sixteen `f32` lanes (AVX-512 F).
     Avx512,
 }
 
 impl Simd {
     /// The widest of `self` that this CPU runs.
     pub fn available(self) -> Simd {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if self >= Simd::Avx512 && *HAS_AVX512 {
-                return Simd::Avx512;
-            }
-            if self >= Simd::Avx2 && *HAS_AVX2 {
-                return Simd::Avx2;
-            }
+        match self {
+            Simd::Scalar => Simd::Scalar,
+            widest => Backend::new(widest).level(),
         }
-        Simd::Scalar
+    }
+
+    /// Its name in `tvr bench`'s output (`kernels`): the instruction set
+    /// and the lanes' type, `avx512-f32`, `avx2-f32`, `portable-f32` or
+    /// `scalar-f64`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Scalar => "scalar-f64",
+            Simd::Portable => "portable-f32",
+            Simd::Avx2 => "avx2-f32",
+            Simd::Avx512 => "avx512-f32",
+        }
     }
 }
 
@@ -117,22 +129,16 @@ struct Ctx<'a> {
     /// one expression for every rank.
     vlo: [f64; 3],
     vhi: [f64; 3],
-    /// Tables of the vector kernels, when they run.
-    simd: Option<SimdTables>,
-    /// Which kernels run.
-    level: Simd,
+    /// The kernels and their tables, when they run.
+    kern: Option<Kern>,
 }
 
-/// What the AVX2 light kernel gathers from.
-struct SimdTables {
+/// The kernels that run, their curve tables and brick flags.
+struct Kern {
+    backend: Backend,
+    curves: Curves,
+    /// Per brick, 1 if of zero opacity (empty when not skipping).
     empty: Vec<i32>,
-    xs: Vec<f64>,
-    alpha0: Vec<f64>,
-    slope: Vec<f64>,
-    start: Vec<i32>,
-    rgb0: [Vec<f64>; 3],
-    rgb_slope: [Vec<f64>; 3],
-    fine: crate::classify::Fine,
 }
 
 impl<'a> Ctx<'a> {
@@ -172,23 +178,13 @@ impl<'a> Ctx<'a> {
             Some(e) => occupied_boxes(&field, e, plan.size),
             None => Vec::new(),
         };
-        let level = opts.simd.available();
-        let simd = (level > Simd::Scalar).then(|| {
-            let (xs, alpha0, slope, start) = cls.alpha_tables();
-            let rgb: [(Vec<f64>, Vec<f64>); 3] = std::array::from_fn(|c| cls.channel_tables(c));
-            SimdTables {
-                empty: empty
-                    .as_ref()
-                    .map(|e| e.iter().map(|&b| b as i32).collect())
-                    .unwrap_or_default(),
-                xs,
-                alpha0,
-                slope,
-                start,
-                rgb0: rgb.clone().map(|t| t.0),
-                rgb_slope: rgb.map(|t| t.1),
-                fine: cls.fine(),
-            }
+        let kern = (opts.simd.available() > Simd::Scalar && field.bricks.is_some()).then(|| Kern {
+            backend: Backend::new(opts.simd),
+            curves: Curves::new(&cls.fine()),
+            empty: empty
+                .as_ref()
+                .map(|e| e.iter().map(|&b| b as i32).collect())
+                .unwrap_or_default(),
         });
         let n = DVec3::new(
             field.global[0] as f64,
@@ -211,8 +207,7 @@ impl<'a> Ctx<'a> {
             offset: 0.5 * n - DVec3::splat(0.5),
             vlo: std::array::from_fn(|a| region.lo[a] * n[a] - 0.5),
             vhi: std::array::from_fn(|a| region.hi[a] * n[a] - 0.5),
-            simd,
-            level,
+            kern,
         }
     }
 
@@ -221,66 +216,25 @@ impl<'a> Ctx<'a> {
     #[inline]
     fn light_row(
         &self,
-        row: &mut [f64],
+        row: &mut [f32],
         x0: usize,
         x1: usize,
         base: DVec3,
         step_i: DVec3,
         exponent: f64,
     ) -> u64 {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(t) = &self.simd {
-            let kernel = self.kernel(t, base, step_i, exponent);
-            if kernel.fits512() && self.level == Simd::Avx512 {
-                // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
-                // and the indices fit.
-                return unsafe { crate::simd512::light_row(&kernel, &t.fine, row, x0, x1) };
-            }
-            if kernel.fits256() && self.level == Simd::Avx2 {
-                // SAFETY: the CPU has AVX2 and FMA (`level` says so), and
-                // the indices fit.
-                return unsafe { crate::simd256::light_row(&kernel, &t.fine, row, x0, x1) };
-            }
-            if kernel.fits() {
-                let mut tail = |r: &mut [f64], a: usize, b: usize| {
-                    // SAFETY: the CPU has AVX2 and FMA (checked at run time).
-                    unsafe { self.light_row_avx2(r, a, b, base, step_i, exponent) }
-                };
-                // SAFETY: AVX2 and FMA are there (`simd` is only set then),
-                // and the indices fit (checked just above).
-                return unsafe { crate::simd::light_row(&kernel, row, x0, x1, &mut tail) };
-            }
+        if let Some((kern, k)) = self.light_kernel(step_i, exponent) {
+            // SAFETY: `light_kernel` built the sampler's view from this
+            // context's field (`Volume::new` checked it).
+            return unsafe { kern.backend.light_row(&k, &kern.curves, row, x0, x1, base) };
         }
-        #[cfg(target_arch = "x86_64")]
-        if *HAS_AVX2 {
-            // SAFETY: the CPU has AVX2 and FMA (checked at run time).
-            return unsafe { self.light_row_avx2(row, x0, x1, base, step_i, exponent) };
-        }
-        self.light_row_body(row, x0, x1, base, step_i, exponent)
-    }
-
-    /// `Self::light_row_body` compiled for AVX2 and FMA.
-    ///
-    /// # Safety
-    /// The CPU must have AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn light_row_avx2(
-        &self,
-        row: &mut [f64],
-        x0: usize,
-        x1: usize,
-        base: DVec3,
-        step_i: DVec3,
-        exponent: f64,
-    ) -> u64 {
         self.light_row_body(row, x0, x1, base, step_i, exponent)
     }
 
     #[inline(always)]
     fn light_row_body(
         &self,
-        row: &mut [f64],
+        row: &mut [f32],
         x0: usize,
         x1: usize,
         base: DVec3,
@@ -289,7 +243,7 @@ impl<'a> Ctx<'a> {
     ) -> u64 {
         let mut n = 0;
         for (i, t) in row.iter_mut().enumerate().take(x1 + 1).skip(x0) {
-            if *t < self.light_stop {
+            if (*t as f64) < self.light_stop {
                 continue;
             }
             let v = base + i as f64 * step_i;
@@ -303,46 +257,10 @@ impl<'a> Ctx<'a> {
             let a = self.cls.alpha(d);
             if a > 0.0 {
                 // α'_light = 1 − (1 − A)^(Δ/(l·h)/δ)
-                *t *= transmit(a, exponent);
+                *t = (*t as f64 * transmit(a, exponent)) as f32;
             }
         }
         n
-    }
-
-    /// One row of the eye pass over pixels `x0..=x1` of `px` (rays by
-    /// `ray`), drawing slice plane `c` with light buffer `light`; returns
-    /// the samples evaluated.
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn eye_row(
-        &self,
-        px: &mut Pixels<'_>,
-        ray: RayRow,
-        x0: usize,
-        x1: usize,
-        c: f64,
-        eye_h: f64,
-        light: &LightBuffer,
-    ) -> u64 {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(t) = &self.simd {
-            let e = self.eye_kernel(t, ray, c, eye_h, light);
-            if e.k.fits() {
-                let mut tail = |p: &mut Pixels<'_>, a: usize, b: usize| {
-                    // SAFETY: the CPU has AVX2 and FMA (checked at run time).
-                    unsafe { self.eye_row_avx2(p, ray, a, b, c, eye_h, light) }
-                };
-                // SAFETY: AVX2 and FMA are there (`simd` is only set then),
-                // and the indices fit (checked just above).
-                return unsafe { crate::simd::eye_row(&e, px, x0, x1, &mut tail) };
-            }
-        }
-        #[cfg(target_arch = "x86_64")]
-        if *HAS_AVX2 {
-            // SAFETY: the CPU has AVX2 and FMA (checked at run time).
-            return unsafe { self.eye_row_avx2(px, ray, x0, x1, c, eye_h, light) };
-        }
-        self.eye_row_body(px, ray, x0, x1, c, eye_h, light)
     }
 
     /// A block of slices drawn into one row of the eye pass, in order:
@@ -357,67 +275,42 @@ impl<'a> Ctx<'a> {
         light: impl Fn(usize) -> &'l LightBuffer,
         eye_h: f64,
     ) -> u64 {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(t) = self.simd.as_ref().filter(|_| list.len() <= MAX_BLOCK) {
-            let e = self.eye_kernel(t, ray, list.first().map_or(0.0, |l| l.0), eye_h, light(0));
-            let mut slices = [crate::simd::BlockSlice {
+        if let Some((kern, e)) = self
+            .eye_kernel(ray, eye_h)
+            .filter(|_| list.len() <= MAX_BLOCK)
+        {
+            let mut slices = [BlockSlice {
                 plane: 0.0,
                 light: &[],
                 x0: 1,
                 x1: 0,
             }; MAX_BLOCK];
             for (j, &(c, x0, x1)) in list.iter().enumerate() {
-                slices[j] = crate::simd::BlockSlice {
+                slices[j] = BlockSlice {
                     plane: c - eye_h,
                     light: &light(j).t,
                     x0,
                     x1,
                 };
             }
-            let slices = &slices[..list.len()];
-            match self.level {
-                Simd::Avx512 if e.k.fits512() => {
-                    // SAFETY: the CPU has AVX-512 F and VL (`level` says so),
-                    // the indices fit and the block is no longer than the
-                    // kernels take (both checked here).
-                    return unsafe { crate::simd512::eye_block(&e, &t.fine, px, slices) };
-                }
-                Simd::Avx2 if e.k.fits256() => {
-                    // SAFETY: the CPU has AVX2 and FMA (`level` says so), the
-                    // indices fit and the block is no longer than the kernels
-                    // take (both checked here).
-                    return unsafe { crate::simd256::eye_block(&e, &t.fine, px, slices) };
-                }
-                _ => {}
-            }
+            // SAFETY: `eye_kernel` built the sampler's view from this
+            // context's field (`Volume::new` checked it); the block is no
+            // longer than the kernel takes.
+            return unsafe {
+                kern.backend
+                    .eye_block(&e, &kern.curves, px, &slices[..list.len()])
+            };
         }
         list.iter()
             .enumerate()
             .filter(|(_, l)| l.1 <= l.2)
-            .map(|(j, &(c, x0, x1))| self.eye_row(px, ray, x0, x1, c, eye_h, light(j)))
+            .map(|(j, &(c, x0, x1))| self.eye_row_body(px, ray, x0, x1, c, eye_h, light(j)))
             .sum()
     }
 
-    /// `Self::eye_row_body` compiled for AVX2 and FMA.
-    ///
-    /// # Safety
-    /// The CPU must have AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn eye_row_avx2(
-        &self,
-        px: &mut Pixels<'_>,
-        ray: RayRow,
-        x0: usize,
-        x1: usize,
-        c: f64,
-        eye_h: f64,
-        light: &LightBuffer,
-    ) -> u64 {
-        self.eye_row_body(px, ray, x0, x1, c, eye_h, light)
-    }
-
+    /// One row of the eye pass by the plain loops (`f64`), pixels
+    /// `x0..=x1` of `px` (rays by `ray`), drawing slice plane `c` with
+    /// light buffer `light`; returns the samples evaluated.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn eye_row_body(
@@ -434,7 +327,7 @@ impl<'a> Ctx<'a> {
         let (ka, kd) = (self.shading.ambient, self.shading.diffuse);
         let mut n = 0;
         for xi in x0..=x1 {
-            let dst_a = px.alpha[xi];
+            let dst_a = px.alpha[xi] as f64;
             if dst_a >= self.eye_stop {
                 continue;
             }
@@ -460,7 +353,7 @@ impl<'a> Ctx<'a> {
                 continue;
             }
             // α'_eye = 1 − (1 − A)^(Δ/|dir·h|/δ)
-            let alpha = 1.0 - transmit(a, px.exps[xi]);
+            let alpha = 1.0 - transmit(a, px.exps[xi] as f64);
             // Contribution α'·c·(k_a + k_d·T_k), composited with *over*.
             let wgt = alpha * (ka + kd * light.lookup(&plan.light, p));
             let tr = if plan.front_to_back {
@@ -470,88 +363,78 @@ impl<'a> Ctx<'a> {
             };
             let planes = [&mut px.red[xi], &mut px.green[xi], &mut px.blue[xi]];
             for (ch, dst) in planes.into_iter().enumerate() {
-                let src = wgt * col[ch];
+                let (src, d) = (wgt * col[ch], *dst as f64);
                 *dst = if plan.front_to_back {
-                    *dst + tr * src
+                    d + tr * src
                 } else {
-                    src + tr * *dst
-                };
+                    src + tr * d
+                } as f32;
             }
             px.alpha[xi] = if plan.front_to_back {
                 dst_a + tr * alpha
             } else {
                 alpha + tr * dst_a
-            };
+            } as f32;
         }
         n
     }
 
-    /// The eye kernels' view of this context for one row and slice.
-    #[cfg(target_arch = "x86_64")]
-    fn eye_kernel<'t>(
-        &'t self,
-        t: &'t SimdTables,
-        ray: RayRow,
-        c: f64,
-        eye_h: f64,
-        light: &'t LightBuffer,
-    ) -> crate::simd::EyeRow<'t> {
+    /// The kernels' sampler on this context's field, where they run.
+    fn volume(&self) -> Option<(&Kern, Volume<'_>)> {
+        let kern = self.kern.as_ref()?;
+        let (bricked, bricked16, inv_levels) = self.field.brick_views();
+        let vol = Volume::new(
+            bricked,
+            bricked16,
+            inv_levels,
+            self.field.dims,
+            self.field.origin,
+            &kern.empty,
+            self.vlo,
+            self.vhi,
+            self.region.hi_closed,
+        )?;
+        Some((kern, vol))
+    }
+
+    /// The eye kernel's view of this context for one row.
+    fn eye_kernel(&self, ray: RayRow, _eye_h: f64) -> Option<(&Kern, EyeRow<'_>)> {
         let plan = self.plan;
-        crate::simd::EyeRow {
-            k: self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0),
-            rgb0: [&t.rgb0[0], &t.rgb0[1], &t.rgb0[2]],
-            rgb_slope: [&t.rgb_slope[0], &t.rgb_slope[1], &t.rgb_slope[2]],
+        if !(1..=4096).contains(&plan.light.res) {
+            return None;
+        }
+        let (kern, vol) = self.volume()?;
+        let e = EyeRow {
+            vol,
             eye: plan.eye,
             scale: self.scale,
             offset: self.offset,
             h: plan.h,
-            plane: c - eye_h,
-            ray,
-            stop: self.eye_stop,
-            ka: self.shading.ambient,
-            kd: self.shading.diffuse,
+            d0: ray.d0,
+            dx: ray.dx,
+            column: ray.column,
+            stop: self.eye_stop as f32,
+            ka: self.shading.ambient as f32,
+            kd: self.shading.diffuse as f32,
             front_to_back: plan.front_to_back,
-            light: &light.t,
-            res: light.res,
+            res: plan.light.res,
             e_x: plan.light.e_x,
             e_y: plan.light.e_y,
             half_width: plan.light.a,
-        }
+        };
+        Some((kern, e))
     }
 
-    /// The AVX2 kernels' view of this context.
-    #[cfg(target_arch = "x86_64")]
-    fn kernel<'t>(
-        &'t self,
-        t: &'t SimdTables,
-        base: DVec3,
-        step: DVec3,
-        exponent: f64,
-    ) -> crate::simd::LightKernel<'t> {
-        let (bricked, bricked16, inv_levels) = self.field.brick_views();
-        crate::simd::LightKernel {
-            data: self.field.data,
-            bricked,
-            bricked16,
-            inv_levels,
-            dims: self.field.dims,
-            origin: self.field.origin,
-            global: self.field.global,
-            empty: &t.empty,
-            bricks: crate::field::brick_grid(self.field.dims),
-            brick_origin: self.field.minmax.map_or(self.field.origin, |m| m.origin),
-            xs: &t.xs,
-            alpha0: &t.alpha0,
-            slope: &t.slope,
-            start: &t.start,
-            vlo: self.vlo,
-            vhi: self.vhi,
-            closed: self.region.hi_closed,
-            stop: self.light_stop,
-            base,
+    /// The light kernels' view of this context (texels step by `step`).
+    fn light_kernel(&self, step: DVec3, exponent: f64) -> Option<(&Kern, LightRow<'_>)> {
+        let (kern, vol) = self.volume()?;
+        let k = LightRow {
+            vol,
             step,
-            exponent,
-        }
+            exponent: exponent as f32,
+            stop: self.light_stop as f32,
+        };
+        Some((kern, k))
     }
 
     /// Does the region own the sample at voxel index `v`?
@@ -634,11 +517,11 @@ impl<'a> Ctx<'a> {
         let (origin, step_i, step_j) = (g.origin, g.step_i, g.step_j);
         // Row `j`'s update over its span `x0..=x1`, and over whatever span
         // it has.
-        let update_span = |j: usize, row: &mut [f64], (x0, x1): (usize, usize)| {
+        let update_span = |j: usize, row: &mut [f32], (x0, x1): (usize, usize)| {
             let base = origin + j as f64 * step_j;
             self.light_row(row, x0, x1, base, step_i, exponent)
         };
-        let update = |j: usize, row: &mut [f64]| span(j).map_or(0, |s| update_span(j, row, s));
+        let update = |j: usize, row: &mut [f32]| span(j).map_or(0, |s| update_span(j, row, s));
         let count: u64 = match from {
             None => {
                 let Some(b) = b else {
@@ -760,17 +643,7 @@ impl<'a> Ctx<'a> {
     /// Whether the light updates may run a block of slices per row visit:
     /// the vector kernels, and no blur between slices.
     fn light_blocks(&self) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(t) = &self.simd {
-            let k = self.kernel(t, DVec3::ZERO, DVec3::ZERO, 0.0);
-            let fits = match self.level {
-                Simd::Avx512 => k.fits512(),
-                Simd::Avx2 => k.fits256(),
-                Simd::Scalar => false,
-            };
-            return fits && self.shading.scattering == 0.0;
-        }
-        false
+        self.volume().is_some() && self.shading.scattering == 0.0
     }
 
     /// The light updates of slices `ks` (at most [`MAX_BLOCK`], needs
@@ -782,7 +655,6 @@ impl<'a> Ctx<'a> {
     /// (The stale texels are rewritten with the values they should hold;
     /// counting them as changed made every slot's stale region grow to all
     /// the texels any earlier slice had touched, rewritten by every block.)
-    #[cfg(target_arch = "x86_64")]
     fn light_block(
         &self,
         ks: std::ops::Range<usize>,
@@ -792,9 +664,6 @@ impl<'a> Ctx<'a> {
     ) -> Touched {
         let r = src.res;
         let mut changed = Touched::none(r);
-        let Some(t) = &self.simd else {
-            return changed;
-        };
         let geos: Vec<LightGeometry> = ks
             .clone()
             .map(|k| {
@@ -806,7 +675,9 @@ impl<'a> Ctx<'a> {
             return changed;
         };
         // Every slice's texels step alike along a row.
-        let kernel = self.kernel(t, DVec3::ZERO, g0.step_i, self.plan.light_exponent());
+        let Some((kern, kernel)) = self.light_kernel(g0.step_i, self.plan.light_exponent()) else {
+            return changed;
+        };
         // Rows to visit: the slices' (the rows they may change) and the
         // stale ones.
         let slice_rows = geos
@@ -833,7 +704,7 @@ impl<'a> Ctx<'a> {
             .map(|(dj, cols)| {
                 let j = y0 + dj;
                 let mut cover = None;
-                let mut list = [crate::simd::LightSlice {
+                let mut list = [LightSlice {
                     base: DVec3::ZERO,
                     x0: 1,
                     x1: 0,
@@ -842,7 +713,7 @@ impl<'a> Ctx<'a> {
                     let span = self.light_span(g, j);
                     cover = hull(cover, span);
                     if let Some((x0, x1)) = span {
-                        list[s] = crate::simd::LightSlice {
+                        list[s] = LightSlice {
                             base: g.origin + j as f64 * g.step_j,
                             x0,
                             x1,
@@ -860,7 +731,7 @@ impl<'a> Ctx<'a> {
                 let Some((a, z)) = cover else {
                     return 0;
                 };
-                let mut out_rows: [&mut [f64]; MAX_BLOCK] = Default::default();
+                let mut out_rows: [&mut [f32]; MAX_BLOCK] = Default::default();
                 for (o, &p) in out_rows.iter_mut().zip(&ptrs.0) {
                     // SAFETY: each task holds rows of its own, and every
                     // output buffer has `r` rows of `r` texels.
@@ -868,15 +739,12 @@ impl<'a> Ctx<'a> {
                 }
                 let (src_row, outs) = (&src.t[j * r..(j + 1) * r], &mut out_rows[..geos.len()]);
                 let list = &list[..geos.len()];
-                // SAFETY: the CPU has AVX-512 F and VL, or AVX2 and FMA,
-                // as `level` says, the indices fit (`light_blocks`), and
-                // the block is no longer than the kernels take.
+                // SAFETY: `light_kernel` built the sampler's view from this
+                // context's field (`Volume::new` checked it); the block is
+                // no longer than the kernel takes.
                 unsafe {
-                    if self.level == Simd::Avx512 {
-                        crate::simd512::light_block(&kernel, &t.fine, src_row, outs, a, z, list)
-                    } else {
-                        crate::simd256::light_block(&kernel, &t.fine, src_row, outs, a, z, list)
-                    }
+                    kern.backend
+                        .light_block(&kernel, &kern.curves, src_row, outs, a, z, list)
                 }
             })
             .sum();
@@ -912,7 +780,7 @@ struct LightGeometry {
 
 /// The output buffers of a block of light updates, for tasks that each
 /// write rows of their own.
-struct RowsMut(Vec<*mut f64>);
+struct RowsMut(Vec<*mut f32>);
 // SAFETY: the pointers are only turned into slices of distinct rows.
 unsafe impl Sync for RowsMut {}
 
@@ -957,20 +825,24 @@ impl Touched {
     }
 }
 
-/// Most slices in one block of the render pass.
-pub(crate) const MAX_BLOCK: usize = 8;
-
 /// Slices per block of the render pass: the eye pass draws a block's
 /// slices in one visit of each row, while the light updates of the next
 /// block run beside it, so the light buffers of two blocks are held. Up to
 /// [`MAX_BLOCK`] where those fit in 64 MiB, down to 1.
 fn block_size(res: usize) -> usize {
-    let bytes = 8 * res * res;
+    let bytes = 4 * res * res;
     let mut b = MAX_BLOCK;
     while b > 1 && 2 * b * bytes > 64 << 20 {
         b /= 2;
     }
     b
+}
+
+/// The bricked copy the kernels sample, where they run on a field
+/// without one (a caller's own field; `CpuRenderer` prepares one).
+fn own_bricks(field: &Field<'_>, opts: Options) -> Option<Bricks> {
+    (field.bricks.is_none() && opts.simd.available() > Simd::Scalar)
+        .then(|| Bricks::new(field, None))
 }
 
 /// Pass 1: the light transmittance of the region alone, starting from full
@@ -1002,6 +874,8 @@ fn light_pass_on_worker(
     shading: Shading,
     opts: Options,
 ) -> (LightBuffer, PassStats) {
+    let own = own_bricks(&field, opts);
+    let field = own.as_ref().map_or(field, |b| field.with_bricks(b));
     let ctx = Ctx::new(plan, field, tf, region, shading, opts).with_light_spans();
     let mut light = LightBuffer::ones(plan.light.res);
     for k in region.slice_range(plan.slices) {
@@ -1016,28 +890,6 @@ fn light_pass_on_worker(
     }
     let samples = ctx.samples.load(Ordering::Relaxed);
     (light, PassStats { samples })
-}
-
-/// One row of the eye buffer, as planes of `f64` (red, green, blue,
-/// alpha), and each pixel's opacity-correction exponent `Δ/|dir·h|/δ`.
-pub(crate) struct Pixels<'a> {
-    pub red: &'a mut [f64],
-    pub green: &'a mut [f64],
-    pub blue: &'a mut [f64],
-    pub alpha: &'a mut [f64],
-    pub exps: &'a [f64],
-}
-
-impl Pixels<'_> {
-    /// Whether pixels `x0..=x1` lie in every plane.
-    pub fn fits(&self, x0: usize, x1: usize) -> bool {
-        let w = self.alpha.len();
-        (x1 < w || x0 > x1)
-            && self.red.len() == w
-            && self.green.len() == w
-            && self.blue.len() == w
-            && self.exps.len() == w
-    }
 }
 
 /// The rays of one pixel row: pixel `x` of the image (column `x − column`
@@ -1103,6 +955,8 @@ fn render_pass_on_worker(
             Vec::new(),
         );
     }
+    let own = own_bricks(&field, opts);
+    let field = own.as_ref().map_or(field, |b| field.with_bricks(b));
     let mut ctx = Ctx::new(plan, field, tf, region, shading, opts);
     if !plan.front_to_back {
         // Back to front, what lies in front is not known yet.
@@ -1128,9 +982,9 @@ fn render_pass_on_worker(
     // eye and light spans: alone they were a serial 3–5 ms of a frame.
     let ctx_ref = &ctx;
     let ((mut acc, mut ring), (exps, (spans, light_spans))) = rayon::join(
-        || (vec![0.0f64; 4 * rect.area()], vec![light; n]),
+        || (vec![0.0f32; 4 * rect.area()], vec![light; n]),
         || {
-            let mut exps = vec![0.0f64; rect.area()];
+            let mut exps = vec![0.0f32; rect.area()];
             exps.par_chunks_mut(rect.w.max(1))
                 .zip(&ray_rows)
                 .for_each(|(row, r)| eye_exponents(plan, r, row));
@@ -1167,7 +1021,6 @@ fn render_pass_on_worker(
                   src: &LightBuffer,
                   outs: &mut [LightBuffer],
                   stale: &mut [Touched]| {
-        #[cfg(target_arch = "x86_64")]
         if !ks.is_empty() && ctx.light_blocks() {
             // The outputs' stale texels in the order of the outputs, and
             // every other buffer's.
@@ -1344,21 +1197,13 @@ fn render_pass_on_worker(
             let (green, rest) = rest.split_at(rect.w);
             let (blue, alpha) = rest.split_at(rect.w);
             for (x, p) in out.iter_mut().enumerate() {
-                *p = [red[x], green[x], blue[x], alpha[x]].map(|v| v as f32);
+                *p = [red[x], green[x], blue[x], alpha[x]];
             }
         });
     let samples = ctx.samples.load(Ordering::Relaxed);
     let ring = held.into_iter().zip(ring).collect();
     (Framelet { rect, pixels }, PassStats { samples }, ring)
 }
-
-/// Whether this CPU runs the AVX-512 kernels.
-#[cfg(target_arch = "x86_64")]
-static HAS_AVX512: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
-    *HAS_AVX2
-        && std::is_x86_feature_detected!("avx512f")
-        && std::is_x86_feature_detected!("avx512vl")
-});
 
 /// Whether this CPU runs the AVX2 + FMA builds of the row loops.
 #[cfg(target_arch = "x86_64")]
@@ -1368,7 +1213,7 @@ static HAS_AVX2: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
 
 /// The per-pixel exponents `Δ/|dir·h|/δ` of one framelet row of rays
 /// (pixel `i` of `out` in column `r.column + i`).
-fn eye_exponents(plan: &Plan, r: &RayRow, out: &mut [f64]) {
+fn eye_exponents(plan: &Plan, r: &RayRow, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if *HAS_AVX2 {
         // SAFETY: the CPU has AVX2.
@@ -1386,15 +1231,15 @@ fn eye_exponents(plan: &Plan, r: &RayRow, out: &mut [f64]) {
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn eye_exponents_avx2(plan: &Plan, r: &RayRow, out: &mut [f64]) {
+unsafe fn eye_exponents_avx2(plan: &Plan, r: &RayRow, out: &mut [f32]) {
     eye_exponents_body(plan, r, out)
 }
 
 #[inline(always)]
-fn eye_exponents_body(plan: &Plan, r: &RayRow, out: &mut [f64]) {
+fn eye_exponents_body(plan: &Plan, r: &RayRow, out: &mut [f32]) {
     for (i, e) in out.iter_mut().enumerate() {
         let x = (r.column + i) as f64;
-        *e = plan.eye_exponent((r.d0 + x * r.dx).normalize());
+        *e = plan.eye_exponent((r.d0 + x * r.dx).normalize()) as f32;
     }
 }
 
@@ -1724,7 +1569,7 @@ mod tests {
             diffuse: 1.0,
             scattering: 0.0,
         };
-        for simd in [Simd::Scalar, Simd::Avx2, Simd::Avx512] {
+        for simd in [Simd::Scalar, Simd::Portable, Simd::Avx2, Simd::Avx512] {
             for terminate in [false, true] {
                 let opts = Options {
                     skip_empty: true,
@@ -1754,10 +1599,11 @@ mod tests {
                         .t
                         .iter()
                         .zip(&want[*j].t)
-                        .map(|(a, b)| (a - b).abs())
+                        .map(|(a, b)| (a - b).abs() as f64)
                         .fold(0.0, f64::max);
+                    // The same kernels' arithmetic, a block or a slice at a time.
                     assert!(
-                        worst <= 1e-12,
+                        worst <= 1e-7,
                         "{simd:?}, terminate {terminate}: T_{j} off by {worst:e}"
                     );
                 }

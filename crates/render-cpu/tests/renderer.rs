@@ -91,17 +91,64 @@ fn light_dir(rng: &mut Rng, case: usize) -> DVec3 {
 
 /// The largest difference of any channel between two frames.
 fn max_diff(a: &Image, b: impl IntoIterator<Item = [f64; 4]>) -> f64 {
-    a.pixels
+    diffs(a, b).0
+}
+
+/// The largest and the mean absolute difference of a channel between two
+/// frames (the mean over every channel of every pixel).
+fn diffs(a: &Image, b: impl IntoIterator<Item = [f64; 4]>) -> (f64, f64) {
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    for (x, y) in a.pixels.iter().zip(b) {
+        for c in 0..4 {
+            let d = (x[c] as f64 - y[c]).abs();
+            max = max.max(d);
+            sum += d;
+            n += 1;
+        }
+    }
+    (max, sum / n.max(1) as f64)
+}
+
+/// The design's bound on a production frame against the reference:
+/// 1e-3 max abs a channel, 1e-5 mean abs.
+const MAX_BOUND: f64 = 1e-3;
+const MEAN_BOUND: f64 = 1e-5;
+
+/// The kernels this CPU runs, widest first, and the portable one-lane
+/// instance of the same kernels.
+fn kernel_levels() -> Vec<Simd> {
+    let mut levels: Vec<Simd> = [Simd::Avx512, Simd::Avx2]
+        .into_iter()
+        .filter(|&l| l.available() == l)
+        .collect();
+    levels.push(Simd::Portable);
+    levels
+}
+
+/// The steepest segment of any of the curves.
+fn steepest(tf: &TransferFunction) -> f64 {
+    tf.curves
         .iter()
-        .zip(b)
-        .flat_map(|(x, y)| (0..4).map(move |c| (x[c] as f64 - y[c]).abs()))
+        .flat_map(|c| {
+            c.points()
+                .windows(2)
+                .map(|w| ((w[1].1 - w[0].1) / (w[1].0 - w[0].0)).abs())
+                .collect::<Vec<_>>()
+        })
         .fold(0.0, f64::max)
 }
 
+/// Every kernel (each instruction set this CPU has, and the portable one)
+/// against the `f64` reference on random scenes: both eye orders, camera
+/// and world lights, scattering, 8-bit and float data, every fourth case a
+/// steep alpha segment (slope 4000–6000, as steep as the random curves'
+/// 4640), with skipping and termination off and on.
 #[test]
 fn production_equals_scalar_reference_on_random_scenes() {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    let (mut ftb, mut btf, mut worst) = (0, 0, 0.0f64);
+    let (mut ftb, mut btf) = (0, 0);
+    let mut worst = std::collections::BTreeMap::new();
+    let mut steep = 0.0f64;
     for case in 0..24 {
         let dims = [rng.int(4, 18), rng.int(4, 18), rng.int(4, 18)];
         let n = dims[0] * dims[1] * dims[2];
@@ -119,7 +166,7 @@ fn production_equals_scalar_reference_on_random_scenes() {
         ];
         let m = extent.iter().cloned().fold(0.0, f64::max);
         let size = extent.map(|e| e / m);
-        let tf = TransferFunction {
+        let mut tf = TransferFunction {
             curves: [
                 random_curve(&mut rng, 1.0),
                 random_curve(&mut rng, 1.0),
@@ -127,6 +174,13 @@ fn production_equals_scalar_reference_on_random_scenes() {
                 random_curve(&mut rng, 0.6),
             ],
         };
+        if case % 4 == 3 {
+            // A steep step in opacity: 0 to y over 1e-4 of density.
+            let x = rng.range(0.2, 0.7);
+            let y = rng.range(0.4, 0.6);
+            tf.curves[3] = Curve::new(vec![(x, 0.0), (x + 1e-4, y), (0.9, 0.5 * y)]).unwrap();
+        }
+        steep = steep.max(steepest(&tf));
         let camera = Camera {
             azimuth: rng.range(0.0, 360.0),
             elevation: rng.range(-70.0, 70.0),
@@ -166,17 +220,47 @@ fn production_equals_scalar_reference_on_random_scenes() {
         }
         let shading = Shading::from(&light);
         let want = reference::render(&plan, &vol, &tf, shading);
-        let got = production(&plan, &vol, &tf, shading);
-        let max = max_diff(&got, want.iter().copied());
         let covered = want.iter().filter(|w| w[3] > 0.01).count();
-        assert!(max <= 1e-5, "case {case}: max abs difference {max:e}");
-        worst = worst.max(max);
         assert!(
             covered > 0,
             "case {case} renders nothing: a vacuous comparison"
         );
+        for simd in kernel_levels() {
+            for (name, opts) in [
+                (
+                    "exact",
+                    Options {
+                        simd,
+                        ..Options::EXACT
+                    },
+                ),
+                (
+                    "skip+terminate",
+                    Options {
+                        simd,
+                        ..Options::default()
+                    },
+                ),
+            ] {
+                let got = render_with(&plan, &vol, &tf, shading, opts);
+                let (max, mean) = diffs(&got, want.iter().copied());
+                assert!(
+                    max <= MAX_BOUND && mean <= MEAN_BOUND,
+                    "case {case}, {simd:?} {name}: max abs {max:e}, mean abs {mean:e}"
+                );
+                let w = worst.entry((simd, name)).or_insert((0.0f64, 0.0f64));
+                *w = (w.0.max(max), w.1.max(mean));
+            }
+        }
     }
-    eprintln!("worst max abs difference over all cases: {worst:e}");
+    for ((simd, name), (max, mean)) in &worst {
+        eprintln!(
+            "{} {name}: worst max abs {max:e}, worst mean abs {mean:e} over 24 scenes",
+            simd.name()
+        );
+    }
+    eprintln!("steepest curve segment: slope {steep:.0}");
+    assert!(steep > 4000.0, "no steep curve: {steep}");
     assert!(
         ftb >= 6 && btf >= 6,
         "both eye orders: {ftb} front-to-back, {btf} back-to-front"
@@ -332,8 +416,11 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
         let p = DVec3::new(x, 0.1, 0.0);
         let t = light.lookup(&plan.light, p);
         let want = (1.0 - alpha_l).powi(n_solid as i32);
+        // In `f32` (the kernels): the control point 0.99 rounds by 1e-8,
+        // which the curve's slope of 10 makes 1e-7 in A, 7e-6 relative in
+        // T after 30 samples (measured).
         assert!(
-            (t - want).abs() < 1e-8 * want,
+            (t - want).abs() < 2e-5 * want,
             "x = {x}: T = {t}, (1 − α')^{n_solid} = {want}"
         );
     }
@@ -348,13 +435,18 @@ fn occluder_shadow_is_its_transmittance_on_what_lies_behind() {
         let q = (1.0 - alpha_e) * (1.0 - alpha_l);
         let want = alpha_e * (1.0 - q.powi(n_solid as i32)) / (1.0 - q);
         let got = img.get(px, 32);
+        // 1e-5: the `f32` kernels' curve (above) over 30 samples.
         assert!(
-            (got[0] as f64 - want).abs() < 1e-6,
+            (got[0] as f64 - want).abs() < 1e-5,
             "pixel {px}: {} vs {want}",
             got[0]
         );
         let want_a = 1.0 - (1.0 - alpha_e).powi(n_solid as i32);
-        assert!((got[3] as f64 - want_a).abs() < 1e-6);
+        assert!(
+            (got[3] as f64 - want_a).abs() < 1e-5,
+            "pixel {px}: alpha {} vs {want_a}",
+            got[3]
+        );
     }
     // The receiver's part behind the occluder is dimmed by exactly
     // (1 − α'_l)^n_occ against its lit part (the same eye path length).
@@ -434,9 +526,10 @@ fn converges_with_the_slice_count() {
 }
 
 #[test]
-fn skipping_and_termination_stay_within_1e4_of_the_reference() {
+fn skipping_and_termination_stay_within_the_bound_of_the_reference() {
     let mut rng = Rng(0xD1B5_4A32_D192_ED03);
     let (mut skipped, mut stopped) = (0, 0);
+    let mut worst = (0.0f64, 0.0f64);
     for case in 0..16 {
         let dims = [rng.int(10, 24), rng.int(10, 24), rng.int(10, 24)];
         // A few dense blobs in empty space, so bricks empty out and rays
@@ -499,8 +592,12 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
         let shading = Shading::from(&light);
         let want = reference::render(&plan, &vol, &tf, shading);
         let got = render_with(&plan, &vol, &tf, shading, Options::default());
-        let max = max_diff(&got, want.iter().copied());
-        assert!(max <= 1e-4, "case {case}: max abs difference {max:e}");
+        let (max, mean) = diffs(&got, want.iter().copied());
+        assert!(
+            max <= MAX_BOUND && mean <= MEAN_BOUND,
+            "case {case}: max abs {max:e}, mean abs {mean:e}"
+        );
+        worst = (worst.0.max(max), worst.1.max(mean));
         // Count what the options saved, so the test is not vacuous.
         let minmax = MinMax::new(&Field::whole(&vol));
         let count = |opts| {
@@ -530,6 +627,12 @@ fn skipping_and_termination_stay_within_1e4_of_the_reference() {
             stopped += 1;
         }
     }
+    eprintln!(
+        "{}: worst max abs {:e}, worst mean abs {:e}",
+        Simd::Avx512.available().name(),
+        worst.0,
+        worst.1
+    );
     assert!(
         skipped >= 12,
         "empty-space skipping saved work in only {skipped} of 16 cases"
@@ -556,6 +659,8 @@ fn vector_levels() -> Vec<Simd> {
 #[test]
 fn simd_light_pass_equals_the_scalar_one() {
     let mut rng = Rng(0x5DEE_CE66_D1CE_4E5B);
+    // (vector vs one lane, one lane vs f64 loops)
+    let mut worst = (0.0f64, 0.0f64);
     for case in 0..12 {
         let dims = [rng.int(5, 30), rng.int(5, 30), rng.int(5, 30)];
         let n = dims[0] * dims[1] * dims[2];
@@ -628,30 +733,45 @@ fn simd_light_pass_equals_the_scalar_one() {
                 },
             )
         };
-        let (b, sb) = run(Simd::Scalar);
+        // Each vector kernel against the one-lane loop of the same kernel
+        // (`Portable`: the same operations, unfused multiply-adds), and
+        // against the plain `f64` loops it replaces.
+        let (b, sb) = run(Simd::Portable);
+        let (f, _) = run(Simd::Scalar);
+        let diff = |a: &LightBuffer, b: &LightBuffer| {
+            a.t.iter()
+                .zip(&b.t)
+                .map(|(x, y)| (x - y).abs() as f64)
+                .fold(0.0, f64::max)
+        };
+        let plain = diff(&b, &f);
+        assert!(plain < 1e-4, "case {case}: portable vs f64 loops {plain:e}");
+        worst.1 = worst.1.max(plain);
         for level in vector_levels() {
             let (a, sa) = run(level);
             assert_eq!(sa.samples, sb.samples, "case {case}, {level:?}: samples");
-            let max =
-                a.t.iter()
-                    .zip(&b.t)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0, f64::max);
-            assert!(
-                max < 1e-12,
-                "case {case}, {level:?}: max difference {max:e}"
-            );
+            let max = diff(&a, &b);
+            worst.0 = worst.0.max(max);
+            assert!(max < 1e-5, "case {case}, {level:?}: max difference {max:e}");
             assert!(
                 a.t.iter().any(|&t| t < 0.9),
                 "case {case}: the light must be attenuated"
             );
         }
     }
+    eprintln!(
+        "light pass: worst max abs, vector ({:?}) vs one lane {:e}, one lane vs f64 loops {:e}",
+        vector_levels(),
+        worst.0,
+        worst.1
+    );
 }
 
 #[test]
 fn simd_eye_pass_equals_the_scalar_one() {
     let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+    // (vector vs one lane, one lane vs f64 loops)
+    let mut worst = (0.0f64, 0.0f64);
     for case in 0..12 {
         let dims = [rng.int(5, 24), rng.int(5, 24), rng.int(5, 24)];
         let n = dims[0] * dims[1] * dims[2];
@@ -716,17 +836,28 @@ fn simd_eye_pass_equals_the_scalar_one() {
         // The same arithmetic without termination; with it, where rounding
         // moves a pixel's alpha across the stopping threshold the two stop
         // a slice apart, which changes the pixel by less than EYE_EPSILON.
-        for (terminate, bound) in [(false, 1e-6), (true, 1e-6 + EYE_EPSILON)] {
+        // Each vector kernel against the one-lane loop of the same kernel
+        // (`Portable`), and that against the plain `f64` loops it replaces
+        // (within the design's bound: `f32` densities, curves, light).
+        for (terminate, bound) in [(false, 1e-5), (true, 1e-5 + EYE_EPSILON)] {
             let opts = |simd| Options {
                 simd,
                 terminate,
                 ..Options::default()
             };
             let run = |o| render_with_levels(&plan, &vol, &tf, shading, o, 256.0);
-            let b = run(opts(Simd::Scalar));
+            let b = run(opts(Simd::Portable));
+            let f = run(opts(Simd::Scalar));
+            let plain = max_diff(&b, f.pixels.iter().map(|p| p.map(f64::from)));
+            assert!(
+                plain <= MAX_BOUND,
+                "case {case}: portable vs f64 loops {plain:e}"
+            );
+            worst.1 = worst.1.max(plain);
             for level in vector_levels() {
                 let a = run(opts(level));
                 let max = max_diff(&a, b.pixels.iter().map(|p| p.map(f64::from)));
+                worst.0 = worst.0.max(max);
                 assert!(
                     max < bound,
                     "case {case}, {level:?}, termination {terminate}: max difference {max:e}"
@@ -744,6 +875,12 @@ fn simd_eye_pass_equals_the_scalar_one() {
             }
         }
     }
+    eprintln!(
+        "eye pass: worst max abs, vector ({:?}) vs one lane {:e}, one lane vs f64 loops {:e}",
+        vector_levels(),
+        worst.0,
+        worst.1
+    );
 }
 
 /// The public passes are safe functions, so densities outside `[0, 1]` (a
@@ -782,7 +919,10 @@ fn densities_outside_0_1_give_the_reference_picture() {
     assert!(want.iter().any(|w| w[3] > 0.1), "a vacuous comparison");
     for opts in [Options::EXACT, Options::default()] {
         let got = render_with(&plan, &vol, &tf, shading, opts);
-        let max = max_diff(&got, want.iter().copied());
-        assert!(max <= 1e-4, "{opts:?}: max abs difference {max:e}");
+        let (max, mean) = diffs(&got, want.iter().copied());
+        assert!(
+            max <= MAX_BOUND && mean <= MEAN_BOUND,
+            "{opts:?}: max abs {max:e}, mean abs {mean:e}"
+        );
     }
 }

@@ -148,7 +148,9 @@ pub fn run(
         }
     });
     // Which row loops ran, and on what: figures compare only within one CPU.
-    let kernels = format!("{:?}", tvr_render_cpu::Simd::Avx512.available()).to_lowercase();
+    // The kernels' instruction set and lane type (`avx512-f32`, `avx2-f32`,
+    // `portable-f32`).
+    let kernels = tvr_render_cpu::Simd::Avx512.available().name();
     let cpu = cpu_model();
     if json {
         let mut j = serde_json::json!({
