@@ -525,6 +525,77 @@ fn converges_with_the_slice_count() {
     }
 }
 
+/// A steep opacity step (slope 5000) on a CT-sized volume of 12-bit
+/// noise, the worst case for the kernels' precision: a density gradient
+/// of about one a voxel, voxel indices up to 256. Both eye orders, every
+/// kernel, skipping and termination on. (With the sample positions in
+/// `f32` this scene measured 7.5e-2 max abs and 2.0e-5 mean abs: the
+/// positions are `f64`, see `kernels/optics.rs`.)
+#[test]
+fn a_steep_curve_on_a_large_noisy_volume_stays_within_the_bound() {
+    let mut rng = Rng(0x0DDB_1A5E_5BAD_5EED);
+    let dims = [256, 256, 128];
+    let vol = Densities {
+        dims,
+        data: (0..dims.iter().product::<usize>())
+            .map(|_| ((rng.next() * 4095.0).round() / 4095.0) as f32)
+            .collect(),
+    };
+    let tf = TransferFunction {
+        curves: [
+            Curve::constant(1.0),
+            Curve::constant(0.7),
+            Curve::constant(0.5),
+            Curve::new(vec![(0.5, 0.0), (0.5 + 1e-4, 0.5), (0.9, 0.3)]).unwrap(),
+        ],
+    };
+    let camera = Camera {
+        azimuth: 30.0,
+        elevation: 20.0,
+        width: 48,
+        height: 48,
+        ..Camera::default()
+    };
+    let mut worst = (0.0f64, 0.0f64);
+    let mut orders = Vec::new();
+    for dir in [DVec3::new(-0.4, 0.6, 1.0), DVec3::new(0.3, -0.5, -1.0)] {
+        let light = Light {
+            dir: LightDir::Camera(dir),
+            ..Light::default()
+        };
+        let plan = Plan::new(
+            &camera,
+            light.world_dir(&camera),
+            [1.0, 1.0, 0.5],
+            dims,
+            200,
+            96,
+        );
+        orders.push(plan.front_to_back);
+        let shading = Shading::from(&light);
+        let want = reference::render(&plan, &vol, &tf, shading);
+        for simd in kernel_levels() {
+            let opts = Options {
+                simd,
+                ..Options::default()
+            };
+            let got = render_with_levels(&plan, &vol, &tf, shading, opts, 4095.0);
+            let (max, mean) = diffs(&got, want.iter().copied());
+            assert!(
+                max <= MAX_BOUND && mean <= MEAN_BOUND,
+                "{simd:?}, front to back {}: max abs {max:e}, mean abs {mean:e}",
+                plan.front_to_back
+            );
+            worst = (worst.0.max(max), worst.1.max(mean));
+        }
+    }
+    eprintln!(
+        "steep curve, 256 x 256 x 128 noise: worst max abs {:e}, worst mean abs {:e}",
+        worst.0, worst.1
+    );
+    assert_eq!(orders, [true, false], "both eye orders");
+}
+
 #[test]
 fn skipping_and_termination_stay_within_the_bound_of_the_reference() {
     let mut rng = Rng(0xD1B5_4A32_D192_ED03);

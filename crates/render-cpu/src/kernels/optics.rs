@@ -6,11 +6,15 @@
 //! against the `f64` reference): everything here is `f32`. Only the
 //! sample *positions* are `f64` (`Lanes::D`, in the kernels' first
 //! stage): an `f32` voxel index near `n` is off by up to `ulp(n)/2`
-//! (`3e-5` voxels at 512, `5e-7` at 16), which a density gradient of about
-//! one per voxel (noise) and a curve of slope 4640 (held by the random
-//! scenes) make `2e-3` in an opacity, past the bound; the position's
-//! floor and fraction are taken in `f64` and the fraction rounded to
-//! `f32` once (`3e-8` voxels).
+//! (`8e-6` voxels at 256), which a density gradient of about one a voxel
+//! and a curve of slope 5000 turn into up to 4e-2 of opacity. Measured
+//! (positions in `f32`, test
+//! `a_steep_curve_on_a_large_noisy_volume_stays_within_the_bound`'s
+//! scene at 64², 300 slices): 7.5e-2 max abs, 2.0e-5 mean abs, past the
+//! bound, against 1.1e-4 and 1.0e-6 with `f64` positions (the random
+//! scenes' small volumes passed either way: 8.0e-5). The position's floor
+//! and fraction are taken in `f64` and the fraction rounded to `f32` once
+//! (`3e-8` voxels).
 
 use super::lanes::Lanes;
 
