@@ -15,23 +15,43 @@
 //! passes differ from the reference only in the order of the work (threads,
 //! per-slice clipping to the slice polygon, rays per row, blocks of slices, a merged
 //! classification table, skipping samples of zero opacity, vector kernels
-//! reading a bricked copy of the voxels) and in float rounding.
+//! reading a bricked copy of the voxels) and in float rounding (the
+//! kernels compute in `f32`, within the design's precision bound).
+//!
+//! The modules, as the data flows (each uses only those above it):
+//! `field`, `classify`, `light` (the light buffer, its lookup and blur),
+//! `spans` — `kernels/` (the lanes trait, its portable, AVX2 and AVX-512
+//! instances, the backend chosen once; `optics`, one function a formula of
+//! the optical model) — `options` (what a pass may skip, which kernels) —
+//! `context` (what both passes share over a region) — `screen` (rays,
+//! per-pixel exponents, eye spans) — `plain` (the `f64` row loops) —
+//! `ring` (pass 2's light buffers) — `light_pass`, `render_pass` —
+//! `renderer` (the `RegionRenderer`); `reference` stands apart, the
+//! oracle, and `ceiling` measures the sampler.
 
 mod ceiling;
 mod classify;
+mod context;
 mod field;
 mod kernels;
 mod light;
-mod passes;
+mod light_pass;
+mod options;
+mod plain;
 pub mod reference;
+mod render_pass;
 mod renderer;
+mod ring;
+mod screen;
 mod spans;
 
 pub use ceiling::trilinear_rate;
 pub use classify::Classifier;
 pub use field::{Bricks, Field, MinMax, Voxels, APRON, BRICK};
 pub use light::{scatter_sigma, LightBuffer};
-pub use passes::{light_pass, render_pass, Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON};
+pub use light_pass::light_pass;
+pub use options::{Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON};
+pub use render_pass::render_pass;
 pub use renderer::CpuRenderer;
 pub use tvr_frame::{Region, Shading};
 

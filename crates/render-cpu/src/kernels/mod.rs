@@ -104,6 +104,42 @@ pub(crate) struct LightSlice {
     pub x1: usize,
 }
 
+/// Kernels of the row loops, narrowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    /// The plain loops, in `f64` (also where a field is too large for the
+    /// kernels' 32-bit indices).
+    Scalar,
+    /// The kernels in one `f32` lane of plain Rust (any CPU).
+    Portable,
+    /// The kernels in eight `f32` lanes (AVX2 + FMA).
+    Avx2,
+    /// The kernels in sixteen `f32` lanes (AVX-512 F).
+    Avx512,
+}
+
+impl Simd {
+    /// The widest of `self` that this CPU runs.
+    pub fn available(self) -> Simd {
+        match self {
+            Simd::Scalar => Simd::Scalar,
+            widest => Backend::new(widest).level(),
+        }
+    }
+
+    /// Its name in `tvr bench`'s output (`kernels`): the instruction set
+    /// and the lanes' type, `avx512-f32`, `avx2-f32`, `portable-f32` or
+    /// `scalar-f64`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Scalar => "scalar-f64",
+            Simd::Portable => "portable-f32",
+            Simd::Avx2 => "avx2-f32",
+            Simd::Avx512 => "avx512-f32",
+        }
+    }
+}
+
 /// The kernels that run, chosen once per pass from what the CPU has.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Backend {
@@ -125,15 +161,15 @@ static AVX512: std::sync::LazyLock<Option<avx512::Avx512>> =
 
 impl Backend {
     /// The widest kernels up to `widest` that this CPU runs.
-    pub(crate) fn new(widest: crate::Simd) -> Backend {
+    pub(crate) fn new(widest: Simd) -> Backend {
         #[cfg(target_arch = "x86_64")]
         {
-            if widest >= crate::Simd::Avx512 {
+            if widest >= Simd::Avx512 {
                 if let Some(t) = *AVX512 {
                     return Backend::Avx512(t);
                 }
             }
-            if widest >= crate::Simd::Avx2 {
+            if widest >= Simd::Avx2 {
                 if let Some(t) = *AVX2 {
                     return Backend::Avx2(t);
                 }
@@ -144,13 +180,13 @@ impl Backend {
     }
 
     /// The level this is.
-    pub(crate) fn level(self) -> crate::Simd {
+    pub(crate) fn level(self) -> Simd {
         match self {
-            Backend::Portable => crate::Simd::Portable,
+            Backend::Portable => Simd::Portable,
             #[cfg(target_arch = "x86_64")]
-            Backend::Avx2(_) => crate::Simd::Avx2,
+            Backend::Avx2(_) => Simd::Avx2,
             #[cfg(target_arch = "x86_64")]
-            Backend::Avx512(_) => crate::Simd::Avx512,
+            Backend::Avx512(_) => Simd::Avx512,
         }
     }
 
