@@ -40,16 +40,17 @@ fn samples_per_frame(threads: &str) -> f64 {
 
 #[test]
 fn bench_names_the_kernels_this_cpu_runs() {
+    // The instruction set and the lanes' type of the kernels.
     #[allow(unused_mut)]
-    let mut want = "scalar";
+    let mut want = "portable-f32";
     #[cfg(target_arch = "x86_64")]
     {
         use std::is_x86_feature_detected as has;
         if has!("avx2") && has!("fma") {
-            want = if has!("avx512f") && has!("avx512vl") {
-                "avx512"
+            want = if has!("avx512f") {
+                "avx512-f32"
             } else {
-                "avx2"
+                "avx2-f32"
             };
         }
     }
