@@ -43,6 +43,10 @@ def test_main_thread_runs_during_a_render():
 
 SCRIPT = r"""
 import os, signal, sys, threading, time
+# Python's own Ctrl-C handler, whatever this process inherited: a shell
+# without job control starts background jobs with SIGINT ignored, and an
+# ignored SIGINT never reaches Python (as under a CI runner started so).
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 import translucentvr as tvr
 n = 48
