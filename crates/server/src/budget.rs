@@ -67,7 +67,9 @@ pub fn fit(
     let (mut s, mut r) = (slices, shadow_res);
     while est(s, r) > max_ms {
         let e = est(s, r);
-        let light = units(0, 0, 1, r, scattering);
+        // The light term a slice, at this slice count (the blur's width
+        // depends on the slice spacing).
+        let light = units(0, 0, s, r, scattering) / s as f64;
         if light > (width * height) as f64 && r > 64 {
             r = (r / 2).max(64);
         } else if s > 16 {

@@ -46,12 +46,32 @@ fn open_viewer(child: &mut Child) -> TcpStream {
     ws
 }
 
-/// Sends `signal` (`TERM`, `INT`) to `pid` and waits for `child` to end:
-/// how long it took and its exit code.
-fn terminate(child: &mut Child, pid: u32, signal: &str) -> (Duration, Option<i32>) {
+/// Runs `cmd` (a `tvr` or `mpirun` command line so far) as `tvr serve
+/// VOLUME` at the huge settings, opens a viewer and waits until its first
+/// frame is being rendered; returns the process and the viewer's socket.
+fn serving(mut cmd: Command, volume: &str) -> (Child, TcpStream) {
+    let mut child = cmd
+        .args(["serve", volume])
+        .args(HUGE)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let viewer = open_viewer(&mut child);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the server ended early"
+    );
+    (child, viewer)
+}
+
+/// Sends `signal` (`TERM`, `INT`) to `child` and waits for it to end: how
+/// long it took and its exit code.
+fn terminate(child: &mut Child, signal: &str) -> (Duration, Option<i32>) {
     let t = Instant::now();
     let st = Command::new("kill")
-        .args([&format!("-{signal}"), &pid.to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(st.success());
@@ -70,22 +90,9 @@ fn terminate(child: &mut Child, pid: u32, signal: &str) -> (Duration, Option<i32
 #[test]
 fn sigterm_and_sigint_end_the_server_within_2_s_mid_frame() {
     for signal in ["TERM", "INT"] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_tvr"))
-            .args(["serve", "synthetic:41x41x41"])
-            .args(HUGE)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let _viewer = open_viewer(&mut child);
-        // The viewer's first frame is now being rendered.
-        std::thread::sleep(Duration::from_millis(500));
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the server ended early"
-        );
-        let pid = child.id();
-        let (took, code) = terminate(&mut child, pid, signal);
+        let tvr = Command::new(env!("CARGO_BIN_EXE_tvr"));
+        let (mut child, _viewer) = serving(tvr, "synthetic:41x41x41");
+        let (took, code) = terminate(&mut child, signal);
         assert!(
             took < Duration::from_secs(2),
             "ended {took:?} after SIG{signal}"
@@ -113,20 +120,6 @@ fn ranks_left(launcher: u32) -> usize {
 /// time to tear down (1.7 s here on a loaded host), bounded at 5 s.
 #[test]
 fn sigterm_ends_the_server_under_mpirun_within_2_s_mid_frame() {
-    let mut child = Command::new("mpirun")
-        .args(["-np", "2", "--oversubscribe"])
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
-        .arg(env!("CARGO_BIN_EXE_tvr"))
-        // (A volume of its own, for the check that no rank is left.)
-        .args(["serve", "synthetic:40x41x42"])
-        .args(HUGE)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let _viewer = open_viewer(&mut child);
     // Whatever fails below, no rank outlives the test.
     struct Reap;
     impl Drop for Reap {
@@ -137,8 +130,15 @@ fn sigterm_ends_the_server_under_mpirun_within_2_s_mid_frame() {
         }
     }
     let _reap = Reap;
-    std::thread::sleep(Duration::from_millis(500));
-    assert!(child.try_wait().unwrap().is_none(), "mpirun ended early");
+    let mut mpirun = Command::new("mpirun");
+    mpirun
+        .args(["-np", "2", "--oversubscribe"])
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .arg(env!("CARGO_BIN_EXE_tvr"));
+    // (A volume of its own, for the check that no rank is left.)
+    let (mut child, _viewer) = serving(mpirun, "synthetic:40x41x42");
     let pid = child.id();
     assert_eq!(ranks_left(pid), 2, "the two ranks are not running");
     let t = Instant::now();
