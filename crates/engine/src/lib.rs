@@ -10,7 +10,7 @@ pub mod output;
 
 use tvr_composite::{Comm, Framelet};
 use tvr_error::{FileError, Result};
-use tvr_frame::{Held, Job, PassStats, RankData, RegionRenderer};
+use tvr_frame::{Held, Job, PassStats, Quantised, RankData, RegionRenderer};
 use tvr_render_cpu::CpuRenderer;
 use tvr_render_gpu::{GpuRenderer, Want};
 use tvr_scene::{Backend, Scene};
@@ -54,10 +54,10 @@ impl RegionRenderer for Renderer {
         self.inner().name()
     }
 
-    fn prepare(&mut self, held: &Held) -> Result<()> {
+    fn prepare(&mut self, held: &Held, voxels: Quantised) -> Result<()> {
         match self {
-            Renderer::Cpu(r) => r.prepare(held),
-            Renderer::Gpu(r) => r.prepare(held),
+            Renderer::Cpu(r) => r.prepare(held, voxels),
+            Renderer::Gpu(r) => r.prepare(held, voxels),
         }
     }
 

@@ -26,3 +26,5 @@ pub use renderer::{
 };
 pub use share::{prepare, RankData};
 pub use three_pass::{frame, render_frame, FrameStats};
+/// The held densities a renderer is prepared with.
+pub use tvr_volume::Quantised;

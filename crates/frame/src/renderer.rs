@@ -6,7 +6,7 @@ use tvr_error::Result;
 use tvr_scene::DVec3;
 use tvr_slicing::Plan;
 use tvr_transfer::TransferFunction;
-use tvr_volume::Densities;
+use tvr_volume::Quantised;
 
 /// The shading constants of a frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,28 +82,29 @@ impl Region {
     }
 }
 
-/// The densities one rank holds, handed to its renderer once per volume:
-/// its brick with one ghost voxel on each inner face, or the whole volume.
-#[derive(Debug, Clone)]
+/// The box of voxels one rank holds: its brick with one ghost voxel on
+/// each inner face, or the whole volume. Its densities are handed to the
+/// renderer once, by value ([`RegionRenderer::prepare`]), and kept there
+/// in whatever form its passes sample: the one copy in memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Held {
-    /// Densities in `[0, 1]` of the held voxels (flipped if the scene
-    /// says so), `i` fastest.
-    pub densities: Densities,
+    /// Held voxels along x, y, z.
+    pub dims: [usize; 3],
     /// Global index of the first held voxel.
     pub origin: [usize; 3],
     /// Voxels of the whole volume.
     pub global: [usize; 3],
     /// The normalisation range in stored units, `d = (v − lo)/(hi − lo)`:
     /// with integer data over an integer range, every density is a
-    /// multiple of `1/(hi − lo)`, which a renderer may store exactly in
-    /// fewer bits.
+    /// multiple of `1/(hi − lo)`, which the held densities then store
+    /// exactly as integer numerators ([`Quantised`]).
     pub range: (f64, f64),
 }
 
 /// One pass of one rank's region in one frame.
 #[derive(Debug, Clone, Copy)]
 pub struct Job<'a> {
-    /// The densities this rank holds (what [`RegionRenderer::prepare`] saw).
+    /// The box this rank holds (what [`RegionRenderer::prepare`] saw).
     pub held: &'a Held,
     /// The frame's slicing plan (the same on every rank).
     pub plan: &'a Plan,
@@ -163,10 +164,12 @@ pub trait RegionRenderer {
     fn name(&self) -> &str;
 
     /// Prepares what the passes need from this rank's held densities
-    /// (copies, bricks, textures), before any pass and again whenever the
-    /// volume changes; the frame keeps `held` and hands it back in every
-    /// [`Job`].
-    fn prepare(&mut self, held: &Held) -> Result<()>;
+    /// `voxels` (of the box `held`), before any pass and again whenever the
+    /// volume changes. The renderer takes them: it keeps them in the form
+    /// its passes sample (bricks, a texture) and the frame keeps none, so
+    /// the volume is in memory once. The frame keeps `held` and hands it
+    /// back in every [`Job`].
+    fn prepare(&mut self, held: &Held, voxels: Quantised) -> Result<()>;
 
     /// Pass 1: the light transmittance of the region alone on the plan's
     /// light-buffer frame, starting from all ones: `R × R` texels, `i`

@@ -9,16 +9,17 @@ use crate::agree::{all_min_max, all_sum};
 use crate::{Held, Layout, RegionRenderer};
 use tvr_composite::Comm;
 use tvr_error::Result;
-use tvr_scene::{add_to_density_histogram, Scene};
+use tvr_scene::Scene;
 use tvr_transfer::TransferFunction;
-use tvr_volume::{Densities, Samples};
+use tvr_volume::Samples;
 
 /// One rank's share of a scene's data, prepared for its renderer.
 #[derive(Debug, Clone)]
 pub struct RankData {
     /// How the ranks share the volume.
     pub layout: Layout,
-    /// The held densities, as the renderer was prepared with.
+    /// The box of voxels this rank holds (its densities are the
+    /// renderer's now).
     pub held: Held,
     /// Physical size of the whole volume, `max = 1`.
     pub size: [f64; 3],
@@ -26,6 +27,9 @@ pub struct RankData {
     pub transfer: TransferFunction,
     /// The slice count in force.
     pub slices: usize,
+    /// The 256-bin density histogram of the whole volume (each rank's
+    /// owned voxels, summed over the ranks), alike on every rank.
+    pub histogram: Vec<u64>,
 }
 
 /// A box `[lo, hi)` of voxels.
@@ -43,17 +47,14 @@ fn rows(dims: [usize; 3], (lo, hi): VoxelBox) -> impl Iterator<Item = std::ops::
     })
 }
 
-/// The 256-bin histogram of the densities of voxels `[lo, hi)`.
-fn box_histogram(d: &Densities, owned: VoxelBox) -> Vec<u64> {
-    let mut hist = vec![0u64; 256];
-    for r in rows(d.dims, owned) {
-        add_to_density_histogram(&mut hist, &d.data[r]);
-    }
-    hist
-}
-
 /// Reads and classifies this rank's share of `scene` over the ranks of
 /// `comm`, and prepares `renderer` with it. Collective.
+///
+/// Memory: the held voxels are read once, turned into densities in place
+/// ([`tvr_volume::Volume::quantise`]: one byte a voxel for 8-bit data, two
+/// for 16-bit) and handed to the renderer, which keeps them as it samples
+/// them; the statistics (range, histogram) are taken from them on all
+/// cores, without a copy.
 pub fn prepare(
     scene: &Scene,
     comm: &dyn Comm,
@@ -77,53 +78,47 @@ pub fn prepare(
     for a in (0..3).filter(|&a| mirror[a]) {
         (flo[a], fhi[a]) = (full_dims[a] - hhi[a], full_dims[a] - hlo[a]);
     }
-    // Borrowed for a whole volume in memory: no copy before the densities.
+    // Borrowed for a whole volume in memory: copied once, below, into the
+    // densities the renderer keeps.
     let mut held = scene.voxels(flo, fhi)?;
     for a in (0..3).filter(|&a| mirror[a]) {
         held.to_mut().flip(a);
     }
-    held.stats()?; // a NaN or infinite voxel is an error naming the file
-                   // Owned voxels, in the held box's own indices.
+    held.check_finite()?; // a NaN or infinite voxel is an error naming the file
+    let dims = held.dims;
+    // Owned voxels, in the held box's own indices.
     let (olo, ohi) = layout.owned(rank);
     let owned: VoxelBox = (
         std::array::from_fn(|a| olo[a].max(hlo[a]) - hlo[a]),
         std::array::from_fn(|a| ohi[a].max(hlo[a]) - hlo[a]),
     );
+    let owned_rows: Vec<_> = rows(dims, owned).collect();
     let range = match (scene.range, &held.samples) {
         (Some(r), _) => r,
         (None, Samples::U8(_)) => (0.0, 255.0),
         (None, s) => {
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for r in rows(held.dims, owned) {
-                for i in r {
-                    let v = s.get(i);
-                    lo = lo.min(v);
-                    hi = hi.max(v);
-                }
-            }
+            let (lo, hi) = s.min_max_in(&owned_rows);
             all_min_max(comm, lo, hi)
         }
     };
-    let densities = held.densities(Some(range))?;
-    drop(held);
-    let transfer = scene.transfer_function(|| {
-        let mut hist = box_histogram(&densities, owned);
-        all_sum(comm, &mut hist);
-        hist
-    })?;
+    let voxels = held.into_owned().quantise(range)?;
+    let mut histogram = voxels.histogram(&owned_rows);
+    all_sum(comm, &mut histogram);
+    let transfer = scene.transfer_function(|| histogram.clone())?;
     let held = Held {
-        densities,
+        dims,
         origin: hlo,
         global: full_dims,
         range,
     };
-    renderer.prepare(&held)?;
+    renderer.prepare(&held, voxels)?;
     Ok(RankData {
         layout,
         held,
         size,
         transfer,
         slices: scene.slice_count(full_dims),
+        histogram,
     })
 }
 

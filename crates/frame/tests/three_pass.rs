@@ -66,14 +66,15 @@ fn rank_frame(
     let size = [1.0, 0.8, 0.6];
     let layout = Layout::new(split, comm.size(), [N; 3], size);
     let (lo, hi) = layout.held(comm.rank());
+    let voxels = crop(vol, lo, hi);
     let held = Held {
-        densities: crop(vol, lo, hi),
+        dims: voxels.dims,
         origin: lo,
         global: [N; 3],
         range: (0.0, 1.0),
     };
     let mut renderer = CpuRenderer::new(Options::EXACT);
-    renderer.prepare(&held).unwrap();
+    renderer.prepare(&held, voxels.into()).unwrap();
     let plan = plan(size);
     let (region, light_order, eye_order) = layout.frame(comm.rank(), &plan);
     let tf = transfer();

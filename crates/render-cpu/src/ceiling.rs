@@ -13,14 +13,22 @@ use rayon::prelude::*;
 use std::time::Instant;
 use tvr_scene::DVec3;
 
-/// The ceiling's densities are 16-bit values `q/LEVELS`, held as such
-/// (`u16` voxels) or as `f32`.
+/// The ceiling's densities are 16-bit values `q/LEVELS` (8-bit ones
+/// `q/255` for `u8` voxels), held as such or as `f32`.
 const LEVELS: f64 = 65535.0;
+
+/// The denominator of the ceiling's densities for `voxels`.
+fn levels_of(voxels: Voxels) -> f64 {
+    match voxels {
+        Voxels::U8 => 255.0,
+        _ => LEVELS,
+    }
+}
 
 /// Trilinear samples per second, all threads together, from an `n³` grid
 /// of `voxels`, each thread taking `per_thread` samples.
 pub fn trilinear_rate(n: usize, per_thread: usize, voxels: Voxels) -> f64 {
-    let data = grid(n);
+    let data = grid(n, levels_of(voxels));
     let field = plain(&data, n);
     // The passes' vector samplers read the bricked copy, as in a frame.
     let bricks = bricked(&field, voxels);
@@ -40,19 +48,20 @@ pub fn trilinear_rate(n: usize, per_thread: usize, voxels: Voxels) -> f64 {
 /// The bricked copy of `field` (densities `q/LEVELS`) that holds `voxels`.
 fn bricked(field: &Field<'_>, voxels: Voxels) -> crate::field::Bricks {
     let levels = match voxels {
-        Voxels::U16 => Some(LEVELS),
         Voxels::F32 => None,
+        v => Some(levels_of(v)),
     };
     crate::field::Bricks::new(field, levels)
 }
 
-/// Densities of 16-bit data (`q/65535`), as the CT and MRI sets have, on
+/// Densities `q/levels` (16-bit data, as the CT sets have, or 8-bit), on
 /// an `n³` grid: a hash of the index, so no two neighbours agree.
-fn grid(n: usize) -> Vec<f32> {
+fn grid(n: usize, levels: f64) -> Vec<f32> {
     (0..n * n * n)
         .map(|i| {
-            let q = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 48;
-            (q as f64 * (1.0 / LEVELS)) as f32
+            let h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
+            let q = (h % (levels as u64 + 1)) as f64;
+            (q * (1.0 / levels)) as f32
         })
         .collect()
 }
@@ -109,12 +118,9 @@ type RowSampler<'a> = Box<dyn FnMut(DVec3, DVec3) -> (f64, usize) + 'a>;
 /// The [`RowSampler`] of the passes on `field`, an `n³` grid.
 fn row_sampler<'a>(field: &'a Field<'a>, n: usize) -> RowSampler<'a> {
     // The passes' kernels, as they run them (the widest this CPU has).
-    let (bricked, bricked16, inv_levels) = field.brick_views();
     let global = field.global;
     let vol = crate::kernels::Volume::new(
-        bricked,
-        bricked16,
-        inv_levels,
+        field.brick_views(),
         field.dims,
         field.origin,
         &[],
@@ -160,14 +166,14 @@ mod tests {
     /// grid, sample for sample, to the copy's rounding.
     #[test]
     fn the_ceiling_takes_the_trilinear_samples_of_the_scalar_sampler() {
-        for voxels in [Voxels::U16, Voxels::F32] {
+        for voxels in [Voxels::U8, Voxels::U16, Voxels::F32] {
             ceiling_rows_equal_the_scalar_sampler(voxels);
         }
     }
 
     fn ceiling_rows_equal_the_scalar_sampler(voxels: Voxels) {
         let n = 24;
-        let data = grid(n);
+        let data = grid(n, levels_of(voxels));
         let field = plain(&data, n);
         let bricks = bricked(&field, voxels);
         assert_eq!(bricks.voxels(), voxels);

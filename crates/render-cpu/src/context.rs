@@ -133,11 +133,8 @@ impl<'a> Ctx<'a> {
     /// The kernels' sampler on this context's field, where they run.
     pub(crate) fn volume(&self) -> Option<(&Kern, Volume<'_>)> {
         let kern = self.kern.as_ref()?;
-        let (bricked, bricked16, inv_levels) = self.field.brick_views();
         let vol = Volume::new(
-            bricked,
-            bricked16,
-            inv_levels,
+            self.field.brick_views(),
             self.field.dims,
             self.field.origin,
             &kern.empty,

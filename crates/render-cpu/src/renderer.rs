@@ -7,6 +7,7 @@ use crate::{light_pass, render_pass, Bricks, Field, LightBuffer, MinMax, Options
 use tvr_composite::Framelet;
 use tvr_error::Result;
 use tvr_frame::{Held, Job, PassStats, RegionRenderer};
+use tvr_volume::Quantised;
 
 /// The CPU half-angle renderer of one region, multi-threaded, with the
 /// vector kernels this CPU runs.
@@ -33,25 +34,23 @@ impl CpuRenderer {
         self.prepared.as_ref().map(|(_, b)| b.voxels())
     }
 
-    /// The field of `held` with what [`RegionRenderer::prepare`] derived.
+    /// The field of `held` with what [`RegionRenderer::prepare`] derived:
+    /// the bricked copy is its only copy of the densities.
     fn field<'a>(&'a self, held: &'a Held) -> Field<'a> {
         let (minmax, bricks) = self
             .prepared
             .as_ref()
             .expect("CpuRenderer::prepare runs before any pass");
-        bare_field(held).with_minmax(minmax).with_bricks(bricks)
-    }
-}
-
-/// The field of `held` alone, before anything is derived from it.
-fn bare_field(held: &Held) -> Field<'_> {
-    Field {
-        data: &held.densities.data,
-        dims: held.densities.dims,
-        origin: held.origin,
-        global: held.global,
-        minmax: None,
-        bricks: None,
+        Field {
+            data: &[],
+            dims: held.dims,
+            origin: held.origin,
+            global: held.global,
+            minmax: None,
+            bricks: None,
+        }
+        .with_minmax(minmax)
+        .with_bricks(bricks)
     }
 }
 
@@ -66,12 +65,22 @@ impl RegionRenderer for CpuRenderer {
         "cpu"
     }
 
-    fn prepare(&mut self, held: &Held) -> Result<()> {
-        let field = bare_field(held);
+    fn prepare(&mut self, held: &Held, voxels: Quantised) -> Result<()> {
+        // The bricked copy takes the held densities (numerators stay
+        // numerators: u8 for 8-bit data, u16 for 16-bit; f32 densities get
+        // u16 bricks where every one is a multiple of 1/width), then the
+        // skipping grid is read from it.
+        self.prepared = None; // the old volume's copy goes first
+        let bricks = Bricks::from_quantised(voxels, Some(held.range.1 - held.range.0));
+        let field = Field {
+            data: &[],
+            dims: held.dims,
+            origin: held.origin,
+            global: held.global,
+            minmax: None,
+            bricks: Some(&bricks),
+        };
         let minmax = MinMax::new(&field);
-        // Integer data normalised over an integer range get u16 bricks
-        // (`Bricks::new` checks that every density is a multiple of 1/width).
-        let bricks = Bricks::new(&field, Some(held.range.1 - held.range.0));
         self.prepared = Some((minmax, bricks));
         Ok(())
     }

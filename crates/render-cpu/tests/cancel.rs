@@ -13,7 +13,7 @@ fn a_cancelled_frame_returns_between_blocks() {
     let n = 64;
     let (vol, tf) = tvr_testdata::kit::dense_scene(n);
     let held = Held {
-        densities: vol,
+        dims: vol.dims,
         origin: [0; 3],
         global: [n; 3],
         range: (0.0, 1.0),
@@ -41,7 +41,7 @@ fn a_cancelled_frame_returns_between_blocks() {
         region: Region::whole(),
     };
     let mut r = CpuRenderer::new(Options::EXACT);
-    r.prepare(&held).unwrap();
+    r.prepare(&held, vol.into()).unwrap();
     let ones = vec![1.0f32; 256 * 256];
     // The whole frame's time, measured on a short one: 1/50 of the slices.
     let short = Plan::new(

@@ -9,6 +9,7 @@ use tvr_error::{FileError, Result};
 use tvr_frame::screen::{bounds_of, project, screen_rect, Bounds};
 use tvr_frame::{Held, Job, PassStats, RegionRenderer, EYE_EPSILON, LIGHT_EPSILON};
 use tvr_slicing::box_slice_polygon;
+use tvr_volume::Quantised;
 
 /// How the densities are stored on the GPU: the narrowest format that
 /// holds every density exactly (the shader interpolates from eight loads
@@ -178,9 +179,9 @@ struct Volume {
 /// Voxels a side of a skipping brick.
 const BRICK: usize = 8;
 
-/// Each brick's density range, `x` fastest.
-fn brick_ranges(d: &tvr_volume::Densities) -> ([usize; 3], Vec<(f32, f32)>) {
-    let n = d.dims;
+/// Each brick's density range, `x` fastest, of a grid of `n` voxels of
+/// density `at(i)`.
+fn brick_ranges(n: [usize; 3], at: impl Fn(usize) -> f32) -> ([usize; 3], Vec<(f32, f32)>) {
     let nb = n.map(|v| v.div_ceil(BRICK));
     let mut out = vec![(f32::INFINITY, f32::NEG_INFINITY); nb[0] * nb[1] * nb[2]];
     for bz in 0..nb[2] {
@@ -191,9 +192,8 @@ fn brick_ranges(d: &tvr_volume::Densities) -> ([usize; 3], Vec<(f32, f32)>) {
                 for k in span(bz, 2) {
                     for j in span(by, 1) {
                         let row = n[0] * (j + n[1] * k);
-                        for &v in
-                            &d.data[row + bx * BRICK..row + (bx * BRICK + BRICK + 1).min(n[0])]
-                        {
+                        for i in row + bx * BRICK..row + (bx * BRICK + BRICK + 1).min(n[0]) {
+                            let v = at(i);
                             lo = lo.min(v);
                             hi = hi.max(v);
                         }
@@ -994,8 +994,8 @@ impl RegionRenderer for GpuRenderer {
         "gpu"
     }
 
-    fn prepare(&mut self, held: &Held) -> Result<()> {
-        let dims = held.densities.dims;
+    fn prepare(&mut self, held: &Held, voxels: Quantised) -> Result<()> {
+        let dims = held.dims;
         if let Some(a) = (0..3).find(|&a| dims[a] > self.max_3d as usize) {
             return Err(FileError::usage(format!(
                 "the volume's {}x{}x{} voxels do not fit {}: its 3D textures are at most {} voxels a side ({} has {}); use --backend cpu, or more ranks with --decomposition objdiv",
@@ -1003,8 +1003,20 @@ impl RegionRenderer for GpuRenderer {
                 ["x", "y", "z"][a], dims[a]
             )));
         }
-        let (format, levels) = VolumeFormat::of(&held.densities.data, held.range);
-        let bytes = format.bytes(&held.densities.data, levels);
+        // Numerators go up as they are held; f32 densities as the
+        // narrowest format that holds them exactly.
+        let (format, levels, bytes): (_, _, std::borrow::Cow<'_, [u8]>) = match &voxels {
+            Quantised::U8 { q, levels, .. } => (VolumeFormat::R8Uint, *levels, q.as_slice().into()),
+            Quantised::U16 { q, levels, .. } => (
+                VolumeFormat::R16Uint,
+                *levels,
+                bytemuck::cast_slice(q.as_slice()).into(),
+            ),
+            Quantised::F32(d) => {
+                let (format, levels) = VolumeFormat::of(&d.data, held.range);
+                (format, levels, format.bytes(&d.data, levels).into())
+            }
+        };
         // Out of GPU memory is one clear error, not the default panic.
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let (view, _) = self.texture(format, dims, &bytes);
@@ -1018,7 +1030,8 @@ impl RegionRenderer for GpuRenderer {
                 self.summary.name
             )));
         }
-        let (bricks, ranges) = brick_ranges(&held.densities);
+        drop(bytes);
+        let (bricks, ranges) = brick_ranges(dims, |i| voxels.density(i));
         self.volume = Some(Volume {
             view,
             format,

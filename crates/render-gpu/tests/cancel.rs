@@ -23,7 +23,7 @@ fn a_cancelled_gpu_frame_returns_between_chunks() {
     let n = 32;
     let (vol, tf) = tvr_testdata::kit::dense_scene(n);
     let held = Held {
-        densities: vol,
+        dims: vol.dims,
         origin: [0; 3],
         global: [n; 3],
         range: (0.0, 1.0),
@@ -34,7 +34,7 @@ fn a_cancelled_gpu_frame_returns_between_chunks() {
         ..Default::default()
     };
     let light = Light::default();
-    gpu.prepare(&held).unwrap();
+    gpu.prepare(&held, vol.into()).unwrap();
     let plan = |slices| {
         Plan::new(
             &camera,

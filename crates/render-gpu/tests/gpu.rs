@@ -43,7 +43,7 @@ fn gpu() -> Option<GpuRenderer> {
 /// The held share of `vol` for `region`'s rank: here the whole volume.
 fn held_of(vol: &Densities, levels: Option<f64>) -> Held {
     Held {
-        densities: vol.clone(),
+        dims: vol.dims,
         origin: [0; 3],
         global: vol.dims,
         range: (0.0, levels.unwrap_or(1.0)),
@@ -55,10 +55,11 @@ fn both(
     gpu: &mut GpuRenderer,
     cpu: &mut CpuRenderer,
     job: &Job<'_>,
+    vol: &Densities,
     initial: &[f32],
 ) -> (Image, Image, u64, u64) {
-    gpu.prepare(job.held).unwrap();
-    cpu.prepare(job.held).unwrap();
+    gpu.prepare(job.held, vol.clone().into()).unwrap();
+    cpu.prepare(job.held, vol.clone().into()).unwrap();
     let (w, h) = (job.plan.camera.width, job.plan.camera.height);
     let (fg, sg) = gpu.framelet(job, initial);
     let (fc, sc) = cpu.framelet(job, initial);
@@ -174,7 +175,7 @@ fn gpu_frames_equal_the_cpu_production_frames_on_random_scenes() {
             region: Region::whole(),
         };
         let ones = vec![1.0f32; plan.light.res * plan.light.res];
-        let (g, c, sg, sc) = both(&mut gpu, &mut cpu, &job, &ones);
+        let (g, c, sg, sc) = both(&mut gpu, &mut cpu, &job, &vol, &ones);
         // The narrowest exact texture: 8-bit numerators, 16-bit, floats.
         let want = [
             VolumeFormat::R8Uint,
@@ -251,8 +252,9 @@ fn bricks_and_slabs_equal_the_cpu_ones() {
         for rank in 0..ranks {
             let (lo, hi) = layout.held(rank);
             let (region, _, _) = layout.frame(rank, &plan);
+            let voxels = crop(&vol, lo, hi);
             let held = Held {
-                densities: crop(&vol, lo, hi),
+                dims: voxels.dims,
                 origin: lo,
                 global: dims,
                 range: (0.0, 1.0),
@@ -264,7 +266,7 @@ fn bricks_and_slabs_equal_the_cpu_ones() {
                 shading: Shading::from(&light),
                 region,
             };
-            let (g, c, _, _) = both(&mut gpu, &mut cpu, &job, &initial);
+            let (g, c, _, _) = both(&mut gpu, &mut cpu, &job, &voxels, &initial);
             let (max, mean) = diff(&g, &c);
             assert!(
                 max <= 1e-3 && mean <= 1e-5,
@@ -299,7 +301,10 @@ fn a_volume_too_big_for_the_adapter_is_one_clear_error() {
         dims: [20, 8, 8],
         data: vec![0.5; 20 * 64],
     };
-    let e = gpu.prepare(&held_of(&vol, None)).unwrap_err().to_string();
+    let e = gpu
+        .prepare(&held_of(&vol, None), vol.clone().into())
+        .unwrap_err()
+        .to_string();
     for want in [
         "20x8x8",
         "at most 16",
@@ -366,14 +371,14 @@ fn empty_space_skipping_is_exact_and_skips() {
         region: Region::whole(),
     };
     let ones = vec![1.0f32; plan.light.res * plan.light.res];
-    let (g, c, sg, _) = both(&mut gpu, &mut cpu, &job, &ones);
+    let (g, c, sg, _) = both(&mut gpu, &mut cpu, &job, &vol, &ones);
     let (max, mean) = diff(&g, &c);
     assert!(
         c.pixels.iter().filter(|p| p[3] > 0.05).count() > 20,
         "nothing drawn"
     );
     assert!(max <= 1e-3 && mean <= 1e-5, "max {max:e} mean {mean:e}");
-    exact.prepare(&held).unwrap();
+    exact.prepare(&held, vol.clone().into()).unwrap();
     let (_, se) = exact.framelet(&job, &ones);
     eprintln!("samples: GPU {sg}, CPU without skipping {}", se.samples);
     assert!(

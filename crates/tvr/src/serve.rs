@@ -14,8 +14,8 @@ use std::net::IpAddr;
 use std::path::Path;
 use tvr_composite::{Comm, Compositor};
 use tvr_error::{FileError, Result};
-use tvr_frame::{all_gather_f64, all_sum, RankData};
-use tvr_scene::{density_histogram, DVec3, LightDir, Scene, TransferSource, Up};
+use tvr_frame::{all_gather_f64, RankData};
+use tvr_scene::{DVec3, LightDir, Scene, TransferSource, Up};
 use tvr_server::protocol::{
     curves_from_json, curves_json, CurvesJson, DISTANCE_RANGE, MAX_SLICES, SHADOW_RES_RANGE,
 };
@@ -52,10 +52,8 @@ pub fn run(
 ) -> Result<()> {
     let scene = load_scene(path, flags)?;
     let (renderer, mut data) = start::start(&scene, comm)?;
-    // Held voxels (ghosts at inner brick faces count twice: fine for a
-    // display), summed over ranks.
-    let mut histogram = density_histogram(&data.held.densities.data);
-    all_sum(comm, &mut histogram);
+    // The whole volume's densities (each rank's owned voxels, summed).
+    let histogram = data.histogram.clone();
     if comm.rank() != 0 {
         return follow(&scene, &mut data, &renderer, comm, flags.compositor);
     }

@@ -12,9 +12,11 @@ use std::path::{Path, PathBuf};
 pub use tvr_error::{FileError, Result};
 
 mod orientation;
+mod quantised;
 mod read;
 mod synthetic;
 pub use orientation::{Orientation, SignedAxis, Snapped, Space};
+pub use quantised::{bin, density_of, Quantised};
 pub use read::{
     read_header, read_volume, read_volume_box, read_volume_with, Format, Header, ReadOptions,
     SubVolume, FORMATS,
@@ -135,6 +137,34 @@ impl Samples {
         each_samples!(self, v => v[i] as f64)
     }
 
+    /// The smallest and largest value of the voxels in the rows `rows`
+    /// (ranges of voxel indices), on all cores (`(∞, −∞)` for none).
+    #[allow(clippy::unnecessary_cast)] // the f64 arm of the macro
+    pub fn min_max_in(&self, rows: &[std::ops::Range<usize>]) -> (f64, f64) {
+        use rayon::prelude::*;
+        let none = (f64::INFINITY, f64::NEG_INFINITY);
+        let both = |a: (f64, f64), b: (f64, f64)| (a.0.min(b.0), a.1.max(b.1));
+        each_samples!(self, v => rows
+            .par_iter()
+            .map(|r| {
+                v[r.clone()]
+                    .iter()
+                    .fold(none, |m, &x| both(m, (x as f64, x as f64)))
+            })
+            .reduce(|| none, both))
+    }
+
+    /// Whether every voxel is finite (always, for integer data), on all
+    /// cores.
+    pub fn all_finite(&self) -> bool {
+        use rayon::prelude::*;
+        match self {
+            Samples::F32(v) => v.par_iter().all(|x| x.is_finite()),
+            Samples::F64(v) => v.par_iter().all(|x| x.is_finite()),
+            _ => true,
+        }
+    }
+
     /// Calls `f` on every voxel, as doubles, in storage order.
     #[allow(clippy::unnecessary_cast)] // the f64 arm of the macro
     pub fn for_each(&self, mut f: impl FnMut(f64)) {
@@ -242,6 +272,19 @@ impl Volume {
             max: hi,
             mean: sum / n,
         })
+    }
+
+    /// An error naming the file if a value is NaN or infinite (on all
+    /// cores; integer data pass at once).
+    pub fn check_finite(&self) -> Result<()> {
+        if self.samples.all_finite() {
+            Ok(())
+        } else {
+            Err(FileError::new(
+                &self.path,
+                "holds a NaN or infinite voxel value",
+            ))
+        }
     }
 
     /// A histogram of the stored values over `[min, max]` in `bins` bins.

@@ -379,6 +379,24 @@ impl Lanes for Avx2 {
         }
     }
     #[inline(always)]
+    unsafe fn pairs_u8(self, t: *const u8, i: __m256i, m: __m256) -> (__m256, __m256) {
+        // SAFETY: the token proves AVX2; the caller guarantees four bytes
+        // at `t + i` readable in the lanes of `m`, the only lanes gathered
+        // (as one 32-bit element at a byte address).
+        unsafe {
+            let q = _mm256_mask_i32gather_epi32::<1>(
+                _mm256_setzero_si256(),
+                t as *const i32,
+                i,
+                _mm256_castps_si256(m),
+            );
+            let byte = _mm256_set1_epi32(0xff);
+            let lo = _mm256_cvtepi32_ps(_mm256_and_si256(q, byte));
+            let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(q), byte);
+            (lo, _mm256_cvtepi32_ps(hi))
+        }
+    }
+    #[inline(always)]
     unsafe fn pairs_u16(self, t: *const u16, i: __m256i, m: __m256) -> (__m256, __m256) {
         // SAFETY: the token proves AVX2; the caller guarantees both `u16` at
         // `t + i` readable in the lanes of `m`, the only lanes gathered (as

@@ -342,6 +342,19 @@ impl Lanes for Avx512 {
         unsafe { _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), m, i, t) }
     }
     #[inline(always)]
+    unsafe fn pairs_u8(self, t: *const u8, i: __m512i, m: __mmask16) -> (__m512, __m512) {
+        // SAFETY: the token proves AVX-512 F; the caller guarantees four
+        // bytes at `t + i` readable in the lanes of `m`, the only lanes
+        // gathered (as one 32-bit element at a byte address).
+        unsafe {
+            let q = _mm512_mask_i32gather_epi32::<1>(_mm512_setzero_si512(), m, i, t as *const i32);
+            let byte = _mm512_set1_epi32(0xff);
+            let lo = _mm512_cvtepi32_ps(_mm512_and_si512(q, byte));
+            let hi = _mm512_and_si512(_mm512_srli_epi32::<8>(q), byte);
+            (lo, _mm512_cvtepi32_ps(hi))
+        }
+    }
+    #[inline(always)]
     unsafe fn pairs_u16(self, t: *const u16, i: __m512i, m: __mmask16) -> (__m512, __m512) {
         // SAFETY: the token proves AVX-512 F; the caller guarantees both
         // `u16` at `t + i` readable in the lanes of `m`, the only lanes

@@ -141,6 +141,12 @@ pub(crate) trait Lanes: Copy {
     /// # Safety
     /// `t + i` must be valid for reads in every lane of `m`.
     unsafe fn gather_i(self, t: *const i32, i: Self::I, m: Self::M) -> Self::I;
+    /// `(t[i], t[i + 1])` of `u8` in the lanes of `m`, as `f32` (0 in
+    /// the others, not read): one 32-bit read at `t + i`.
+    ///
+    /// # Safety
+    /// `t + i..t + i + 4` must be valid for reads in every lane of `m`.
+    unsafe fn pairs_u8(self, t: *const u8, i: Self::I, m: Self::M) -> (Self::F, Self::F);
     /// `(t[i], t[i + 1])` of `u16` in the lanes of `m`, as `f32` (0 in
     /// the others, not read).
     ///

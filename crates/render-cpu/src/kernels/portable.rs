@@ -246,6 +246,18 @@ impl Lanes for Portable {
         unsafe { *t.offset(i as isize) }
     }
     #[inline(always)]
+    unsafe fn pairs_u8(self, t: *const u8, i: i32, m: bool) -> (f32, f32) {
+        if !m {
+            return (0.0, 0.0);
+        }
+        // SAFETY: the caller guarantees `t + i..t + i + 4` is readable
+        // where `m`.
+        unsafe {
+            let p = t.offset(i as isize);
+            (*p as f32, *p.add(1) as f32)
+        }
+    }
+    #[inline(always)]
     unsafe fn pairs_u16(self, t: *const u16, i: i32, m: bool) -> (f32, f32) {
         if !m {
             return (0.0, 0.0);

@@ -4,13 +4,14 @@
 
 use super::lanes::Lanes;
 use super::optics;
-use crate::field::{APRON, BRICK};
+use crate::field::{BrickViews, APRON, BRICK, U8_PAD};
 
 /// What the kernels sample. Its conditions, which [`Volume::new`] checks
 /// and [`sample`] relies on (the gathers check no bounds):
-/// - `bricked16` (`u16` numerators of density `q·inv_levels`) or else
-///   `bricked` (`f32`): the held voxels' bricked copy, `bricks` bricks of
-///   `APRON³` on the held grid from global voxel `origin`;
+/// - `bricked8` or `bricked16` (`u8` or `u16` numerators of density
+///   `q·inv_levels`) or else `bricked` (`f32`): the held voxels' bricked
+///   copy, `bricks` bricks of `APRON³` on the held grid from global voxel
+///   `origin` (`u8`: with [`U8_PAD`] bytes after it);
 /// - `empty`: none, or a flag per brick of that grid (non-zero: empty);
 /// - the owned box `[lo, hi)` (voxel indices) holds only samples whose
 ///   lower neighbour is a held voxel; every index fits in `i32`.
@@ -18,6 +19,7 @@ use crate::field::{APRON, BRICK};
 pub(crate) struct Volume<'a> {
     bricked: &'a [f32],
     bricked16: &'a [u16],
+    bricked8: &'a [u8],
     inv_levels: f32,
     origin: [i32; 3],
     bricks: [i32; 3],
@@ -32,9 +34,7 @@ impl<'a> Volume<'a> {
     /// copy, or indices past `i32`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn new(
-        bricked: &'a [f32],
-        bricked16: &'a [u16],
-        inv_levels: f64,
+        views: BrickViews<'a>,
         dims: [usize; 3],
         origin: [usize; 3],
         empty: &'a [i32],
@@ -44,14 +44,25 @@ impl<'a> Volume<'a> {
     ) -> Option<Volume<'a>> {
         let grid = crate::field::brick_grid(dims);
         let cells: usize = grid.iter().product();
-        let len = bricked.len().max(bricked16.len());
+        let BrickViews {
+            f32: bricked,
+            u16: bricked16,
+            u8: bricked8,
+            inv_levels,
+        } = views;
+        let len = bricked
+            .len()
+            .max(bricked16.len())
+            .max(bricked8.len().saturating_sub(U8_PAD));
         let fits = len == cells * APRON * APRON * APRON
+            && (bricked8.is_empty() || bricked8.len() == len + U8_PAD)
             && len < (1 << 31)
             && (empty.is_empty() || empty.len() == cells)
             && origin.iter().zip(dims).all(|(&o, n)| o + n < (1 << 30));
         fits.then(|| Volume {
             bricked,
             bricked16,
+            bricked8,
             inv_levels: inv_levels as f32,
             origin: origin.map(|o| o as i32),
             bricks: grid.map(|b| b as i32),
@@ -135,6 +146,17 @@ pub(crate) unsafe fn sample<L: Lanes>(
     // brick: it and its `+1` neighbours along each axis lie in that brick
     // of `APRON³` (the caller's `Volume`).
     unsafe {
+        if !vol.bricked8.is_empty() {
+            let t = vol.bricked8.as_ptr();
+            let c = [
+                l.pairs_u8(t, at[0], full),
+                l.pairs_u8(t, at[1], full),
+                l.pairs_u8(t, at[2], full),
+                l.pairs_u8(t, at[3], full),
+            ];
+            let q = optics::trilinear(l, c, f);
+            return (l.mul(q, l.splat(vol.inv_levels)), full);
+        }
         if !vol.bricked16.is_empty() {
             let t = vol.bricked16.as_ptr();
             let c = [
