@@ -316,7 +316,8 @@ mod tests {
                 "{:?} over {range:?}",
                 v.voxel_type()
             );
-            let rows = [0..got.len()];
+            let half = got.len() / 2;
+            let rows = [0..half, half..got.len()];
             let mut h = vec![0u64; 256];
             for &d in &want.data {
                 h[bin(d)] += 1;
