@@ -47,7 +47,13 @@ pub fn run(
         return Err(FileError::usage("--frames must be at least 1"));
     }
     let scene = load_scene(path, flags)?;
+    let t0 = Instant::now();
     let (renderer, data) = start::start(&scene, comm)?;
+    // Set-up (reading, densities, bricks, curves), the slowest rank's.
+    let setup_ms = {
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        tvr_frame::all_min_max(comm, ms, ms).1
+    };
     let root = comm.rank() == 0;
     // Per frame: the frame time on this rank, then its pass times, bytes
     // sent and samples; rank 0 gathers them.
@@ -176,6 +182,7 @@ pub fn run(
             "pass3_ms": p3,
             "bytes_sent_per_frame": bytes_med,
             "peak_memory_kib_per_rank": peak_kib,
+            "setup_ms": setup_ms,
             "kernels": kernels,
             "cpu": cpu,
             "backend": renderer.name(),
@@ -237,6 +244,7 @@ pub fn run(
         println!("  passes (median ms, slowest rank): 1 light {p1:.1}, 2 render {p2:.1}, 3 composite {p3:.1}");
         println!("  bytes sent per frame (most by one rank): {bytes_med:.0}");
         println!("  peak memory per rank (KiB): {peak_kib:?}");
+        println!("  set-up (read, densities, bricks, curves; slowest rank): {setup_ms:.0} ms");
         if let Some(c) = &ceil {
             if renderer.gpu().is_some() {
                 println!(

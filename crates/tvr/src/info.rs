@@ -12,7 +12,7 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
     }
     let v = tvr_volume::read_volume(path)?;
     let st = v.stats()?;
-    let hist = v.histogram(64)?;
+    let hist = v.histogram_over(&st, 64)?;
     // The scene of this volume alone: the default view its file gives.
     let scene = tvr_scene::Scene::load(path)?;
     let o = scene.orientation.as_ref();

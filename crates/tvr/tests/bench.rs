@@ -141,18 +141,24 @@ fn float_msb_scene() -> PathBuf {
 }
 
 /// The ceiling samples the voxel type the scene's bricked copy holds: 8-bit
-/// data as `u16` numerators, big-endian floats (the seed's float nucleon's
-/// type) as `f32`. (Quoted
-/// against the 16-bit ceiling, a float scene would look slower than it is
-/// beside its own sampler.)
+/// data as `u8` numerators, 8-bit data over a range wider than 255 as
+/// `u16`, big-endian floats (the seed's float nucleon's type) as `f32`.
+/// (Quoted against another type's ceiling, a scene would look slower or
+/// faster than it is beside its own sampler.)
 #[test]
 fn the_ceiling_reads_the_voxels_the_passes_read() {
     let cases = [
-        ("synthetic:40x36x32".to_string(), "u16"),
-        (float_msb_scene().display().to_string(), "f32"),
+        ("synthetic:40x36x32".to_string(), &[][..], "u8"),
+        (
+            "synthetic:40x36x32".to_string(),
+            &["--range", "0,1000"][..],
+            "u16",
+        ),
+        (float_msb_scene().display().to_string(), &[][..], "f32"),
     ];
-    for (scene, want) in cases {
-        let json = bench_scene_json(&scene, "2", &["--ceiling"]);
-        assert_eq!(json["ceiling_voxels"], want, "{scene}: {json}");
+    for (scene, range, want) in cases {
+        let json = bench_scene_json(&scene, "2", &[&["--ceiling"][..], range].concat());
+        assert_eq!(json["ceiling_voxels"], want, "{scene} {range:?}: {json}");
+        assert!(json["setup_ms"].as_f64().is_some_and(|t| t > 0.0), "{json}");
     }
 }

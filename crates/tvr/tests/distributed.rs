@@ -448,10 +448,10 @@ fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
     let Some(cfg) = tvr_testdata::file("visible_human_female_ct_head/vhf.cfg") else {
         return;
     };
-    let peak = |n: usize| -> Vec<f64> {
+    let peak = |n: usize, scene: &std::path::Path| -> Vec<f64> {
         let o = mpirun(n)
             .arg("bench")
-            .arg(&cfg)
+            .arg(scene)
             .args([
                 "--frames",
                 "1",
@@ -478,16 +478,25 @@ fn objdiv_peak_memory_per_rank_falls_with_four_ranks() {
             .map(|v| v.trim().parse::<f64>().unwrap())
             .collect()
     };
-    let one = peak(1)[0];
-    let four = peak(4);
+    // A rank's own memory without the volume (the binary, MPI, the
+    // buffers of a 64² frame): the same run on an 8³ volume. The volume's
+    // part (held once since issue 25: about 170 MB of VHF in one rank) is
+    // what must fall with the share.
+    let base = peak(1, std::path::Path::new("synthetic:8x8x8"))[0];
+    let one = peak(1, &cfg)[0];
+    let four = peak(4, &cfg);
     let worst = four.iter().cloned().fold(0.0, f64::max);
     eprintln!(
-        "VmHWM: 1 rank {one} KiB; 4 ranks {four:?} KiB; ratio {:.3}",
-        worst / one
+        "VmHWM: 1 rank {one} KiB; 4 ranks {four:?} KiB; without the volume {base} KiB; ratio of the volume's parts {:.3}",
+        (worst - base) / (one - base)
     );
     assert_eq!(four.len(), 4);
     assert!(
-        worst <= 0.4 * one,
-        "4-rank peak {worst} KiB vs 1-rank {one} KiB"
+        one - base > 100_000.0,
+        "one rank holds the Visible Human head: {one} KiB vs {base} KiB without it"
+    );
+    assert!(
+        worst - base <= 0.4 * (one - base),
+        "4-rank peak {worst} KiB vs 1-rank {one} KiB, {base} KiB without the volume"
     );
 }

@@ -172,6 +172,10 @@ impl Samples {
     }
 }
 
+/// Voxels a task in the statistics' parallel loops: fixed, so their
+/// sums are taken in the same order on any machine.
+const CHUNK: usize = 1 << 16;
+
 /// Stored minimum, maximum and mean.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stats {
@@ -248,19 +252,31 @@ impl Volume {
     }
 
     /// Stored min, max and mean; an error names the file if a value is NaN
-    /// or infinite.
+    /// or infinite. On all cores, in fixed chunks summed in order, so the
+    /// mean is the same on any machine.
+    #[allow(clippy::unnecessary_cast)] // the f64 arm of the macro
     pub fn stats(&self) -> Result<Stats> {
-        let (mut lo, mut hi, mut sum) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-        let mut bad = false;
-        self.samples.for_each(|v| {
-            if !v.is_finite() {
-                bad = true;
-            }
-            lo = lo.min(v);
-            hi = hi.max(v);
-            sum += v;
-        });
-        if bad {
+        use rayon::prelude::*;
+        /// (min, max, sum, all finite) of one chunk.
+        type Part = (f64, f64, f64, bool);
+        let parts: Vec<Part> = each_samples!(&self.samples, v => v
+            .par_chunks(CHUNK)
+            .map(|c| {
+                c.iter().fold(
+                    (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, true),
+                    |(lo, hi, sum, ok), &x| {
+                        let x = x as f64;
+                        (lo.min(x), hi.max(x), sum + x, ok && x.is_finite())
+                    },
+                )
+            })
+            .collect());
+        let (lo, hi, sum, ok) = parts
+            .into_iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY, 0.0f64, true), |a, b| {
+                (a.0.min(b.0), a.1.max(b.1), a.2 + b.2, a.3 && b.3)
+            });
+        if !ok {
             return Err(FileError::new(
                 &self.path,
                 "holds a NaN or infinite voxel value",
@@ -287,21 +303,38 @@ impl Volume {
         }
     }
 
-    /// A histogram of the stored values over `[min, max]` in `bins` bins.
+    /// A histogram of the stored values over `[min, max]` in `bins` bins
+    /// (on all cores).
     pub fn histogram(&self, bins: usize) -> Result<Vec<u64>> {
-        let st = self.stats()?;
-        let mut h = vec![0u64; bins.max(1)];
+        self.histogram_over(&self.stats()?, bins)
+    }
+
+    /// [`Self::histogram`] over the range of stats `st` already taken.
+    #[allow(clippy::unnecessary_cast)] // the f64 arm of the macro
+    pub fn histogram_over(&self, st: &Stats, bins: usize) -> Result<Vec<u64>> {
+        use rayon::prelude::*;
+        let nb = bins.max(1);
         let width = st.max - st.min;
-        let nb = h.len();
-        self.samples.for_each(|v| {
+        let bin = |v: f64| -> usize {
             let b = if width > 0.0 {
                 (((v - st.min) / width) * nb as f64) as usize
             } else {
                 0
             };
-            h[b.min(nb - 1)] += 1;
-        });
-        Ok(h)
+            b.min(nb - 1)
+        };
+        let add = |mut a: Vec<u64>, b: Vec<u64>| {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+            a
+        };
+        Ok(each_samples!(&self.samples, v => v
+            .par_chunks(CHUNK)
+            .map(|c| {
+                let mut h = vec![0u64; nb];
+                c.iter().for_each(|&x| h[bin(x as f64)] += 1);
+                h
+            })
+            .reduce(|| vec![0u64; nb], add)))
     }
 
     /// The default normalisation range in stored units: `0..255` for
