@@ -68,6 +68,13 @@ fn density(p: [f64; 3]) -> f64 {
     // A noise cloud, fading out toward a sphere of radius 0.9.
     let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
     let fall = (1.0 - r / 0.9).clamp(0.0, 1.0);
+    // The cloud is at most `√fall · 0.6` (its noise term is clamped to
+    // [0, 1], and rounding is monotone): where the torus reaches that (all
+    // voxels outside the sphere, 62 % of a cube) the noise cannot win, and
+    // is not evaluated. The same voxels, about 2.5 times sooner.
+    if torus >= fall.sqrt() * 0.6 {
+        return torus;
+    }
     let cloud = (fbm(p.map(|c| c * 3.0 + 10.0)) * 1.6 - 0.45).clamp(0.0, 1.0) * fall.sqrt() * 0.6;
     torus.max(cloud)
 }
