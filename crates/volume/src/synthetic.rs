@@ -63,8 +63,17 @@ fn fbm(p: [f64; 3]) -> f64 {
 fn density(p: [f64; 3]) -> f64 {
     // A torus in the xz plane, tilted a little about x.
     let (y, z) = (p[1] * 0.94 - p[2] * 0.34, p[1] * 0.34 + p[2] * 0.94);
-    let ring = ((p[0] * p[0] + z * z).sqrt() - 0.45).hypot(y);
-    let torus = (1.0 - ((ring - 0.14) / 0.03).clamp(0.0, 1.0)) * 0.92;
+    let a = (p[0] * p[0] + z * z).sqrt() - 0.45;
+    // `hypot` (a fifth of the generator's time in glibc) only near the
+    // tube: elsewhere `√(a² + y²)`, within a few ulps of it, is clearly past
+    // 0.17, where the torus is exactly 0 either way.
+    let near = (a * a + y * y).sqrt() < 0.1701;
+    let torus = if near {
+        let ring = a.hypot(y);
+        (1.0 - ((ring - 0.14) / 0.03).clamp(0.0, 1.0)) * 0.92
+    } else {
+        0.0
+    };
     // A noise cloud, fading out toward a sphere of radius 0.9.
     let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
     let fall = (1.0 - r / 0.9).clamp(0.0, 1.0);
@@ -147,6 +156,46 @@ mod tests {
         assert_eq!(v.samples.get(0), 0.0);
         let again = synthetic([16, 12, 8], Path::new("s")).unwrap();
         assert_eq!(v.samples, again.samples);
+    }
+
+    /// [`density`] as first written, without its two shortcuts (the noise
+    /// skipped where it cannot win, `hypot` only near the tube).
+    fn density_in_full(p: [f64; 3]) -> f64 {
+        let (y, z) = (p[1] * 0.94 - p[2] * 0.34, p[1] * 0.34 + p[2] * 0.94);
+        let ring = ((p[0] * p[0] + z * z).sqrt() - 0.45).hypot(y);
+        let torus = (1.0 - ((ring - 0.14) / 0.03).clamp(0.0, 1.0)) * 0.92;
+        let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        let fall = (1.0 - r / 0.9).clamp(0.0, 1.0);
+        let cloud =
+            (fbm(p.map(|c| c * 3.0 + 10.0)) * 1.6 - 0.45).clamp(0.0, 1.0) * fall.sqrt() * 0.6;
+        torus.max(cloud)
+    }
+
+    /// The shortcuts change no voxel: every voxel of a 96³ grid and
+    /// 200 000 random points, the tube's edge and the sphere's included.
+    #[test]
+    fn shortcuts_give_the_same_densities() {
+        let n = 96;
+        let c = |i: usize| (i as f64 + 0.5) / n as f64 * 2.0 - 1.0;
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let p = [c(i), c(j), c(k)];
+                    assert_eq!(density(p).to_bits(), density_in_full(p).to_bits(), "{p:?}");
+                }
+            }
+        }
+        let mut h = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            h ^= h << 13;
+            h ^= h >> 7;
+            h ^= h << 17;
+            (h >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..200_000 {
+            let p = [next(), next(), next()];
+            assert_eq!(density(p).to_bits(), density_in_full(p).to_bits(), "{p:?}");
+        }
     }
 
     #[test]
