@@ -28,8 +28,10 @@ pub struct Layout {
     pub dims: [usize; 3],
 }
 
-/// Bytes of `f32` densities above which a whole copy per rank is refused by
-/// `auto` (a quarter of this machine kind's 24 GiB, shared by the ranks).
+/// Bytes of whole volumes, at 4 bytes a voxel (float data's densities, the
+/// most a rank holds a voxel before its renderer's own form), above which a
+/// whole copy per rank is refused by `auto` (a quarter of this machine
+/// kind's 24 GiB, shared by the ranks).
 const AUTO_MEMORY_BUDGET: f64 = 6.0 * (1u64 << 30) as f64;
 
 /// The decomposition `auto` picks, by this cost model: `halfvecdiv` costs a
