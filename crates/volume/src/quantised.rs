@@ -181,6 +181,22 @@ fn converted<T: Copy + Sync, U: Send>(v: &[T], f: impl Fn(T) -> U + Sync + Send)
     v.par_iter().map(|&x| f(x)).collect()
 }
 
+/// `f(v)` of every stored value taken as an integer, into a new vector
+/// (on all cores). Float values would be truncated: [`Volume::quantise`]
+/// never passes float data here.
+fn converted_ints<U: Send>(s: &Samples, f: impl Fn(i64) -> U + Sync + Send) -> Vec<U> {
+    match s {
+        Samples::U8(v) => converted(v, |x| f(x as i64)),
+        Samples::I8(v) => converted(v, |x| f(x as i64)),
+        Samples::U16(v) => converted(v, |x| f(x as i64)),
+        Samples::I16(v) => converted(v, |x| f(x as i64)),
+        Samples::U32(v) => converted(v, |x| f(x as i64)),
+        Samples::I32(v) => converted(v, |x| f(x as i64)),
+        Samples::F32(v) => converted(v, |x| f(x as i64)),
+        Samples::F64(v) => converted(v, |x| f(x as i64)),
+    }
+}
+
 impl Volume {
     /// The densities over `range` (`d = clamp((v − lo)/(hi − lo), 0, 1)`,
     /// docs/design.md), consuming the volume: numerators in place of the
@@ -237,24 +253,12 @@ impl Volume {
             }
             samples if narrow => {
                 try_alloc(n)?;
-                let q = match &samples {
-                    Samples::U16(v) => converted(v, |x| q(x as i64) as u8),
-                    Samples::I16(v) => converted(v, |x| q(x as i64) as u8),
-                    Samples::U32(v) => converted(v, |x| q(x as i64) as u8),
-                    Samples::I32(v) => converted(v, |x| q(x as i64) as u8),
-                    _ => unreachable!("8-bit and float data are taken above"),
-                };
+                let q = converted_ints(&samples, |x| q(x) as u8);
                 Quantised::U8 { dims, q, levels }
             }
             samples => {
                 try_alloc(2 * n)?;
-                let q = match &samples {
-                    Samples::U8(v) => converted(v, |x| q(x as i64) as u16),
-                    Samples::I8(v) => converted(v, |x| q(x as i64) as u16),
-                    Samples::U32(v) => converted(v, |x| q(x as i64) as u16),
-                    Samples::I32(v) => converted(v, |x| q(x as i64) as u16),
-                    _ => unreachable!("16-bit and float data are taken above"),
-                };
+                let q = converted_ints(&samples, |x| q(x) as u16);
                 Quantised::U16 { dims, q, levels }
             }
         })
