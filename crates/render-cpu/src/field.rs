@@ -137,6 +137,9 @@ impl<'a> Field<'a> {
     /// last voxel.
     #[inline(always)]
     fn sample_bricks(&self, b: &Bricks, x: [f64; 3]) -> f64 {
+        if b.rows {
+            return self.sample_rows(b, x);
+        }
         let mut local = [0usize; 3];
         let mut brick = [0usize; 3];
         let mut f = [0f64; 3];
@@ -166,6 +169,44 @@ impl<'a> Field<'a> {
             )
         };
         // The numerators interpolated, then scaled: as the kernels do.
+        match &b.data {
+            BrickData::F32(d) => c(&|i| d[i] as f64),
+            BrickData::U16 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
+            BrickData::U8 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
+        }
+    }
+
+    /// [`Self::sample_voxel`] from voxels kept in rows: the lower
+    /// neighbour's index clamped into the grid, and at the grid's top edge
+    /// the fraction 0 (clamp to edge: the neighbour past it weighs nothing).
+    #[inline(always)]
+    fn sample_rows(&self, b: &Bricks, x: [f64; 3]) -> f64 {
+        let stride = [1, self.dims[0], self.dims[0] * self.dims[1]];
+        let mut base = 0usize;
+        let mut f = [0f64; 3];
+        for a in 0..3 {
+            let last = self.global[a] as f64 - 1.0;
+            let fl = self.floor_index(x[a].min(last), a);
+            let (h, t) = if fl < 0 {
+                (0, 0.0)
+            } else {
+                (fl as usize - self.origin[a], x[a].min(last) - fl as f64)
+            };
+            base += h * stride[a];
+            f[a] = t;
+        }
+        let (sy, sz) = (stride[1], stride[2]);
+        let c = |at: &dyn Fn(usize) -> f64| {
+            trilinear(
+                [
+                    [at(base), at(base + 1)],
+                    [at(base + sy), at(base + sy + 1)],
+                    [at(base + sz), at(base + sz + 1)],
+                    [at(base + sy + sz), at(base + sy + sz + 1)],
+                ],
+                f,
+            )
+        };
         match &b.data {
             BrickData::F32(d) => c(&|i| d[i] as f64),
             BrickData::U16 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
@@ -218,8 +259,22 @@ pub const APRON: usize = BRICK + 1;
 pub struct Bricks {
     /// Bricks along each axis.
     pub bricks: [usize; 3],
-    /// `APRON³` voxels per brick, bricks x fastest.
+    /// `APRON³` voxels per brick, bricks x fastest; or, with `rows`, the
+    /// held grid itself row by row.
     pub data: BrickData,
+    /// The voxels kept in rows (the held grid, x fastest, then
+    /// [`rows_pad`] zeros) rather than in bricks: no second copy at all
+    /// (1 byte a voxel for 8-bit data, 2 for 16-bit), the samplers reading
+    /// the same four voxel pairs a sample at other offsets.
+    pub rows: bool,
+}
+
+/// The zeros after a grid of `n` voxels kept in rows: a sample at the
+/// top edge reads the pair after its voxel and the next row and plane
+/// (weighted 0), up to one plane, one row and two voxels past the end,
+/// and a `u8` pair gather reads two bytes more.
+pub fn rows_pad(n: [usize; 3]) -> usize {
+    n[0] * n[1] + n[0] + 2 + U8_PAD
 }
 
 /// Bytes after the last `u8` brick: a pair gather reads 32 bits at the
@@ -260,6 +315,8 @@ pub struct BrickViews<'a> {
     pub u8: &'a [u8],
     /// `1/levels` (1 for `f32`).
     pub inv_levels: f64,
+    /// The voxels are in rows, not bricks ([`Bricks::rows`]).
+    pub rows: bool,
 }
 
 impl Bricks {
@@ -270,32 +327,26 @@ impl Bricks {
     pub fn new(field: &Field<'_>, levels: Option<f64>) -> Bricks {
         let n = field.dims;
         let bricks = brick_grid(n);
-        let numerator = |d: f32, levels: f64| -> Option<u16> {
-            let q = (d as f64 * levels).round();
-            (q <= u16::MAX as f64 && density_of(q, levels) == d).then_some(q as u16)
-        };
-        let levels = levels.filter(|&l| {
-            l >= 1.0
-                && l <= u16::MAX as f64
-                && l.fract() == 0.0
-                && field.data.par_iter().all(|&d| numerator(d, l).is_some())
-        });
         let at = |i: usize| field.data[i];
-        let data = match levels {
+        let data = match exact_levels(field.data, levels) {
             Some(levels) if levels <= 255.0 => {
-                let q = |i: usize| numerator(at(i), levels).unwrap_or(0) as u8;
+                let q = |i: usize| numerator(at(i), levels) as u8;
                 BrickData::U8 {
                     q: brick_copy(n, bricks, U8_PAD, q),
                     levels,
                 }
             }
             Some(levels) => BrickData::U16 {
-                q: brick_copy(n, bricks, 0, |i| numerator(at(i), levels).unwrap_or(0)),
+                q: brick_copy(n, bricks, 0, |i| numerator(at(i), levels)),
                 levels,
             },
             None => BrickData::F32(brick_copy(n, bricks, 0, at)),
         };
-        Bricks { bricks, data }
+        Bricks {
+            bricks,
+            data,
+            rows: false,
+        }
     }
 
     /// The bricked copy of a renderer's held densities, taking them: the
@@ -318,8 +369,72 @@ impl Bricks {
             },
             Quantised::F32(d) => return Bricks::new(&Field::whole(&d), levels),
         };
-        Bricks { bricks, data }
+        Bricks {
+            bricks,
+            data,
+            rows: false,
+        }
     }
+
+    /// The held densities kept as they are, in rows (with [`rows_pad`]
+    /// zeros after them), taking them: numerators stay numerators; `f32`
+    /// densities that are multiples of `1/levels` become `u16` (or `u8`)
+    /// numerators as in [`Bricks::new`], other `f32` stay.
+    pub fn rows_of(voxels: Quantised, levels: Option<f64>) -> Bricks {
+        let n = voxels.dims();
+        let bricks = brick_grid(n);
+        let pad = rows_pad(n);
+        fn padded<T: Default + Clone>(mut v: Vec<T>, pad: usize) -> Vec<T> {
+            v.resize(v.len() + pad, T::default());
+            v
+        }
+        let data = match voxels {
+            Quantised::U8 { q, levels, .. } => BrickData::U8 {
+                q: padded(q, pad),
+                levels,
+            },
+            Quantised::U16 { q, levels, .. } => BrickData::U16 {
+                q: padded(q, pad),
+                levels,
+            },
+            Quantised::F32(d) => match exact_levels(&d.data, levels) {
+                Some(l) if l <= 255.0 => BrickData::U8 {
+                    q: padded(d.data.par_iter().map(|&x| numerator(x, l) as u8).collect(), pad),
+                    levels: l,
+                },
+                Some(l) => BrickData::U16 {
+                    q: padded(d.data.par_iter().map(|&x| numerator(x, l)).collect(), pad),
+                    levels: l,
+                },
+                None => BrickData::F32(padded(d.data, pad)),
+            },
+        };
+        Bricks {
+            bricks,
+            data,
+            rows: true,
+        }
+    }
+}
+
+/// The integer numerator of density `d` over `levels` (where
+/// [`exact_levels`] said it is one).
+fn numerator(d: f32, levels: f64) -> u16 {
+    (d as f64 * levels).round().clamp(0.0, u16::MAX as f64) as u16
+}
+
+/// `levels` where every density of `data` is exactly `q/levels` for an
+/// integer `q ≤ 65535` (`levels` an integer in `1..=65535`), else `None`.
+fn exact_levels(data: &[f32], levels: Option<f64>) -> Option<f64> {
+    levels.filter(|&l| {
+        l >= 1.0
+            && l <= u16::MAX as f64
+            && l.fract() == 0.0
+            && data.par_iter().all(|&d| {
+                let q = (d as f64 * l).round();
+                q >= 0.0 && q <= u16::MAX as f64 && density_of(q, l) == d
+            })
+    })
 }
 
 /// How a bricked copy holds its voxels: what the passes' samplers read,
@@ -358,7 +473,8 @@ impl Bricks {
 
     /// The voxels as the vector samplers read them.
     pub fn views(&self) -> BrickViews<'_> {
-        match &self.data {
+        let rows = self.rows;
+        let v = match &self.data {
             BrickData::F32(d) => BrickViews {
                 f32: d,
                 inv_levels: 1.0,
@@ -374,7 +490,8 @@ impl Bricks {
                 inv_levels: 1.0 / levels,
                 ..Default::default()
             },
-        }
+        };
+        BrickViews { rows, ..v }
     }
 
     /// Bytes the copy holds.
@@ -458,6 +575,31 @@ fn brick_taking<T: Copy + Default + Send + Sync>(
     data
 }
 
+/// The min/max grid of a grid of `n` voxels held in rows, voxel `i` of
+/// density `at(i)`; bricks on all cores.
+fn rows_min_max(n: [usize; 3], at: impl Fn(usize) -> f32 + Sync) -> Vec<(f32, f32)> {
+    let bricks = brick_grid(n);
+    (0..bricks.iter().product::<usize>())
+        .into_par_iter()
+        .map(|c| {
+            let (bx, by, bz) = (c % bricks[0], c / bricks[0] % bricks[1], c / (bricks[0] * bricks[1]));
+            let span = |b: usize, a: usize| (b * BRICK)..=((b * BRICK + BRICK).min(n[a] - 1));
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for k in span(bz, 2) {
+                for j in span(by, 1) {
+                    let row = n[0] * (j + n[1] * k);
+                    for i in span(bx, 0) {
+                        let v = at(row + i);
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+            }
+            (lo, hi)
+        })
+        .collect()
+}
+
 /// Smallest and largest density a trilinear sample can take in each brick:
 /// a sample whose lower neighbour is voxel `i` mixes voxels `i` and `i + 1`,
 /// so brick `b` spans voxels `B·b … B·b + B` (one into the next brick).
@@ -480,6 +622,12 @@ impl MinMax {
         let bricks = brick_grid(n);
         let cells: usize = bricks.iter().product();
         let range: Vec<(f32, f32)> = match field.bricks {
+            None => rows_min_max(n, |i| field.data[i]),
+            Some(b) if b.rows => match &b.data {
+                BrickData::F32(d) => rows_min_max(n, |i| d[i]),
+                BrickData::U16 { q, levels } => rows_min_max(n, |i| density_of(q[i] as f64, *levels)),
+                BrickData::U8 { q, levels } => rows_min_max(n, |i| density_of(q[i] as f64, *levels)),
+            },
             Some(b) => {
                 let per = APRON * APRON * APRON;
                 let extremes = |c: usize| -> (f64, f64) {
@@ -503,31 +651,6 @@ impl MinMax {
                     .map(|c| scaled(extremes(c)))
                     .collect()
             }
-            None => (0..cells)
-                .into_par_iter()
-                .map(|c| {
-                    let (bx, by, bz) = (
-                        c % bricks[0],
-                        c / bricks[0] % bricks[1],
-                        c / (bricks[0] * bricks[1]),
-                    );
-                    let span =
-                        |b: usize, a: usize| (b * BRICK)..=((b * BRICK + BRICK).min(n[a] - 1));
-                    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                    for k in span(bz, 2) {
-                        for j in span(by, 1) {
-                            let row = n[0] * (j + n[1] * k);
-                            for &v in &field.data
-                                [row + bx * BRICK..=row + (bx * BRICK + BRICK).min(n[0] - 1)]
-                            {
-                                lo = lo.min(v);
-                                hi = hi.max(v);
-                            }
-                        }
-                    }
-                    (lo, hi)
-                })
-                .collect(),
         };
         MinMax {
             bricks,

@@ -47,12 +47,12 @@ mod spans;
 
 pub use ceiling::trilinear_rate;
 pub use classify::Classifier;
-pub use field::{Bricks, Field, MinMax, Voxels, APRON, BRICK};
+pub use field::{rows_pad, Bricks, Field, MinMax, Voxels, APRON, BRICK};
 pub use light::{scatter_sigma, LightBuffer};
 pub use light_pass::light_pass;
 pub use options::{Options, PassStats, Simd, EYE_EPSILON, LIGHT_EPSILON};
 pub use render_pass::render_pass;
-pub use renderer::CpuRenderer;
+pub use renderer::{CpuRenderer, VoxelLayout};
 pub use tvr_frame::{Region, Shading};
 
 /// Uniform numbers in `[0, 1)` from a xorshift generator, for the unit

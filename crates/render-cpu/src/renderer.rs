@@ -14,7 +14,49 @@ use tvr_volume::Quantised;
 #[derive(Debug)]
 pub struct CpuRenderer {
     options: Options,
+    layout: VoxelLayout,
     prepared: Option<(MinMax, Bricks)>,
+}
+
+/// How the renderer keeps the held voxels: the same picture either way,
+/// bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VoxelLayout {
+    /// Bricks with an apron (1.42 of the stored bytes), faster to sample
+    /// (measured on Zen 3: rows take 1.04–1.19 of the bricks' frame time
+    /// on the CT and Visible Human heads), unless they would break the
+    /// memory bound ([`VoxelLayout::ROWS_ABOVE`]); then rows.
+    Auto,
+    /// Always bricks.
+    Bricks,
+    /// Always rows: the held numerators as they are, no second copy.
+    Rows,
+}
+
+impl VoxelLayout {
+    /// `Auto` keeps numerators in rows where their bricks would need more
+    /// than 2 bytes a voxel plus this (docs/design.md's bound: 2 bytes a
+    /// voxel + 200 MB for the whole process): 16-bit data of more than
+    /// about 123 M voxels. 8-bit data always fit in bricks; float data
+    /// (no bound) keep bricks.
+    pub const ROWS_ABOVE: usize = 100 << 20;
+
+    /// Whether `voxels` are kept in rows.
+    pub fn rows_for(self, voxels: &Quantised) -> bool {
+        match self {
+            VoxelLayout::Bricks => false,
+            VoxelLayout::Rows => true,
+            VoxelLayout::Auto => matches!(voxels, Quantised::U16 { .. }) && bricks_too_big(voxels.dims()),
+        }
+    }
+}
+
+/// Whether `u16` bricks of a grid of `dims` would take more than 2 bytes
+/// a voxel plus [`VoxelLayout::ROWS_ABOVE`].
+fn bricks_too_big(dims: [usize; 3]) -> bool {
+    let cells: usize = crate::field::brick_grid(dims).iter().product();
+    let voxels: usize = dims.iter().product();
+    cells * crate::APRON.pow(3) * 2 > 2 * voxels + VoxelLayout::ROWS_ABOVE
 }
 
 impl CpuRenderer {
@@ -24,8 +66,20 @@ impl CpuRenderer {
     pub fn new(options: Options) -> CpuRenderer {
         CpuRenderer {
             options,
+            layout: VoxelLayout::Auto,
             prepared: None,
         }
+    }
+
+    /// The same renderer keeping the voxels as `layout` says (before
+    /// [`RegionRenderer::prepare`]).
+    pub fn with_layout(self, layout: VoxelLayout) -> CpuRenderer {
+        CpuRenderer { layout, ..self }
+    }
+
+    /// Whether the prepared voxels are kept in rows (else bricks).
+    pub fn rows(&self) -> Option<bool> {
+        self.prepared.as_ref().map(|(_, b)| b.rows)
     }
 
     /// The voxel type of the bricked copy the kernels sample, once
@@ -68,10 +122,15 @@ impl RegionRenderer for CpuRenderer {
     fn prepare(&mut self, held: &Held, voxels: Quantised) -> Result<()> {
         // The bricked copy takes the held densities (numerators stay
         // numerators: u8 for 8-bit data, u16 for 16-bit; f32 densities get
-        // u16 bricks where every one is a multiple of 1/width), then the
-        // skipping grid is read from it.
+        // u16 bricks where every one is a multiple of 1/width), in bricks
+        // or in rows (`VoxelLayout`), then the skipping grid is read from it.
         self.prepared = None; // the old volume's copy goes first
-        let bricks = Bricks::from_quantised(voxels, Some(held.range.1 - held.range.0));
+        let levels = Some(held.range.1 - held.range.0);
+        let bricks = if self.layout.rows_for(&voxels) {
+            Bricks::rows_of(voxels, levels)
+        } else {
+            Bricks::from_quantised(voxels, levels)
+        };
         let field = Field {
             data: &[],
             dims: held.dims,
@@ -108,5 +167,40 @@ impl RegionRenderer for CpuRenderer {
             self.options,
         );
         (framelet, s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 16-bit data keep bricks up to about 123 M voxels (the Visible Human
+    /// head, 61 M, and the CT head stay bricked) and rows above (a 16-bit
+    /// Visible Human male, 512 × 512 × 1877); 8-bit and float data keep
+    /// bricks.
+    #[test]
+    fn auto_keeps_rows_only_where_bricks_break_the_bound() {
+        assert!(!bricks_too_big([512, 512, 234]));
+        assert!(!bricks_too_big([256, 256, 113]));
+        assert!(!bricks_too_big([512, 512, 440]));
+        assert!(bricks_too_big([512, 512, 480]));
+        assert!(bricks_too_big([512, 512, 1877]));
+        let tiny = |q| VoxelLayout::Auto.rows_for(&q);
+        let dims = [2, 2, 2];
+        assert!(!tiny(Quantised::U16 {
+            dims,
+            q: vec![0; 8],
+            levels: 9.0
+        }));
+        assert!(VoxelLayout::Rows.rows_for(&Quantised::U8 {
+            dims,
+            q: vec![0; 8],
+            levels: 9.0
+        }));
+        assert!(!VoxelLayout::Bricks.rows_for(&Quantised::U16 {
+            dims,
+            q: vec![0; 8],
+            levels: 9.0
+        }));
     }
 }

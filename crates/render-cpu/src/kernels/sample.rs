@@ -1,10 +1,10 @@
 //! The kernels' sampler: ownership, the empty-brick flags and the
-//! trilinear density from the bricked copy ([`crate::Bricks`]), four
-//! gathers of voxel pairs a sample.
+//! trilinear density from the bricked copy ([`crate::Bricks`], in bricks
+//! or in rows), four gathers of voxel pairs a sample.
 
 use super::lanes::Lanes;
 use super::optics;
-use crate::field::{BrickViews, APRON, BRICK, U8_PAD};
+use crate::field::{rows_pad, BrickViews, APRON, BRICK, U8_PAD};
 
 /// What the kernels sample. Its conditions, which [`Volume::new`] checks
 /// and [`sample`] relies on (the gathers check no bounds):
@@ -12,6 +12,8 @@ use crate::field::{BrickViews, APRON, BRICK, U8_PAD};
 ///   `q·inv_levels`) or else `bricked` (`f32`): the held voxels' bricked
 ///   copy, `bricks` bricks of `APRON³` on the held grid from global voxel
 ///   `origin` (`u8`: with [`U8_PAD`] bytes after it);
+///   or, with `rows`, the held grid itself, x fastest, with
+///   [`rows_pad`] zeros after it;
 /// - `empty`: none, or a flag per brick of that grid (non-zero: empty);
 /// - the owned box `[lo, hi)` (voxel indices) holds only samples whose
 ///   lower neighbour is a held voxel; every index fits in `i32`.
@@ -24,6 +26,9 @@ pub(crate) struct Volume<'a> {
     origin: [i32; 3],
     bricks: [i32; 3],
     empty: &'a [i32],
+    /// Rows rather than bricks: the held grid's row and plane strides, and
+    /// its last voxel per axis (global index), where samples are clamped.
+    rows: Option<([i32; 2], [f64; 3])>,
     /// The owned box, exclusive above (a closed top is the next float).
     pub lo: [f64; 3],
     pub hi: [f64; 3],
@@ -49,13 +54,16 @@ impl<'a> Volume<'a> {
             u16: bricked16,
             u8: bricked8,
             inv_levels,
+            rows,
         } = views;
-        let len = bricked
-            .len()
-            .max(bricked16.len())
-            .max(bricked8.len().saturating_sub(U8_PAD));
-        let fits = len == cells * APRON * APRON * APRON
-            && (bricked8.is_empty() || bricked8.len() == len + U8_PAD)
+        let len = bricked.len().max(bricked16.len()).max(bricked8.len());
+        let voxels: usize = dims.iter().product();
+        let fits = if rows {
+            len == voxels + rows_pad(dims)
+        } else {
+            len == cells * APRON * APRON * APRON + if bricked8.is_empty() { 0 } else { U8_PAD }
+        };
+        let fits = fits
             && len < (1 << 31)
             && (empty.is_empty() || empty.len() == cells)
             && origin.iter().zip(dims).all(|(&o, n)| o + n < (1 << 30));
@@ -67,6 +75,12 @@ impl<'a> Volume<'a> {
             origin: origin.map(|o| o as i32),
             bricks: grid.map(|b| b as i32),
             empty,
+            rows: rows.then(|| {
+                (
+                    [dims[0] as i32, (dims[0] * dims[1]) as i32],
+                    std::array::from_fn(|a| (origin[a] + dims[a] - 1) as f64),
+                )
+            }),
             lo,
             hi: std::array::from_fn(|a| if closed[a] { hi[a].next_up() } else { hi[a] }),
         })
@@ -91,7 +105,22 @@ pub(crate) unsafe fn sample<L: Lanes>(
         return (zero, m);
     }
     // Per axis, the lower neighbour's held index (clamped at the volume's
-    // low edge) and the fraction; its brick and place in the brick.
+    // low edge) and the fraction; its brick and place in the brick. In
+    // rows, the samples past the last held voxel are clamped to it first
+    // (fraction 0: the pair's second voxel, past the edge, weighs nothing,
+    // as the apron's repeated voxel does in bricks: the same value).
+    let clamped;
+    let v = match vol.rows {
+        Some((_, last)) => {
+            clamped = [
+                l.clamp_d(v[0], -1.0, last[0]),
+                l.clamp_d(v[1], -1.0, last[1]),
+                l.clamp_d(v[2], -1.0, last[2]),
+            ];
+            &clamped
+        }
+        None => v,
+    };
     let (hx, fx) = l.floor_frac_d(v[0]);
     let (hy, fy) = l.floor_frac_d(v[1]);
     let (hz, fz) = l.floor_frac_d(v[2]);
@@ -131,20 +160,39 @@ pub(crate) unsafe fn sample<L: Lanes>(
             return (zero, full);
         }
     }
-    const A: i32 = APRON as i32;
-    let a = l.splat_i(A);
-    let local = l.add_i(l.mul_i(l.add_i(l.mul_i(p[2], a), p[1]), a), p[0]);
-    let base = l.add_i(l.mul_i(brick, l.splat_i(A * A * A)), local);
-    let at = [
-        base,
-        l.add_i(base, a),
-        l.add_i(base, l.splat_i(A * A)),
-        l.add_i(base, l.splat_i(A * A + A)),
-    ];
+    let at = match vol.rows {
+        Some(([sy, sz], _)) => {
+            let (y, z) = (l.splat_i(sy), l.splat_i(sz));
+            let base = l.add_i(
+                l.add_i(l.mul_i(held[2], z), l.mul_i(held[1], y)),
+                held[0],
+            );
+            [
+                base,
+                l.add_i(base, y),
+                l.add_i(base, z),
+                l.add_i(base, l.splat_i(sy + sz)),
+            ]
+        }
+        None => {
+            const A: i32 = APRON as i32;
+            let a = l.splat_i(A);
+            let local = l.add_i(l.mul_i(l.add_i(l.mul_i(p[2], a), p[1]), a), p[0]);
+            let base = l.add_i(l.mul_i(brick, l.splat_i(A * A * A)), local);
+            [
+                base,
+                l.add_i(base, a),
+                l.add_i(base, l.splat_i(A * A)),
+                l.add_i(base, l.splat_i(A * A + A)),
+            ]
+        }
+    };
     let f = [fx, fy, fz];
     // SAFETY: in the lanes of `full`, the voxel at `x, y, z < BRICK` of its
     // brick: it and its `+1` neighbours along each axis lie in that brick
-    // of `APRON³` (the caller's `Volume`).
+    // of `APRON³`; in rows, a held voxel, whose `+1` neighbours lie at
+    // most a plane, a row and a voxel on, within the pad (the caller's
+    // `Volume`).
     unsafe {
         if !vol.bricked8.is_empty() {
             let t = vol.bricked8.as_ptr();
