@@ -399,7 +399,10 @@ impl Bricks {
             },
             Quantised::F32(d) => match exact_levels(&d.data, levels) {
                 Some(l) if l <= 255.0 => BrickData::U8 {
-                    q: padded(d.data.par_iter().map(|&x| numerator(x, l) as u8).collect(), pad),
+                    q: padded(
+                        d.data.par_iter().map(|&x| numerator(x, l) as u8).collect(),
+                        pad,
+                    ),
                     levels: l,
                 },
                 Some(l) => BrickData::U16 {
@@ -582,7 +585,11 @@ fn rows_min_max(n: [usize; 3], at: impl Fn(usize) -> f32 + Sync) -> Vec<(f32, f3
     (0..bricks.iter().product::<usize>())
         .into_par_iter()
         .map(|c| {
-            let (bx, by, bz) = (c % bricks[0], c / bricks[0] % bricks[1], c / (bricks[0] * bricks[1]));
+            let (bx, by, bz) = (
+                c % bricks[0],
+                c / bricks[0] % bricks[1],
+                c / (bricks[0] * bricks[1]),
+            );
             let span = |b: usize, a: usize| (b * BRICK)..=((b * BRICK + BRICK).min(n[a] - 1));
             let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
             for k in span(bz, 2) {
@@ -625,8 +632,12 @@ impl MinMax {
             None => rows_min_max(n, |i| field.data[i]),
             Some(b) if b.rows => match &b.data {
                 BrickData::F32(d) => rows_min_max(n, |i| d[i]),
-                BrickData::U16 { q, levels } => rows_min_max(n, |i| density_of(q[i] as f64, *levels)),
-                BrickData::U8 { q, levels } => rows_min_max(n, |i| density_of(q[i] as f64, *levels)),
+                BrickData::U16 { q, levels } => {
+                    rows_min_max(n, |i| density_of(q[i] as f64, *levels))
+                }
+                BrickData::U8 { q, levels } => {
+                    rows_min_max(n, |i| density_of(q[i] as f64, *levels))
+                }
             },
             Some(b) => {
                 let per = APRON * APRON * APRON;
@@ -769,8 +780,8 @@ mod tests {
         }
     }
 
-    /// The scalar sampler and the skipping grid read the bricked copy as
-    /// they read the flat densities: the same samples (to the numerators'
+    /// The scalar sampler and the skipping grid read the bricked copy (in
+    /// bricks and in rows) as they read the flat densities: the same samples (to the numerators'
     /// rounding), the same min/max per brick.
     #[test]
     fn the_bricked_copy_samples_as_the_flat_densities() {
@@ -788,6 +799,13 @@ mod tests {
                 ..flat.with_bricks(&b)
             };
             assert_eq!(MinMax::new(&bricked), MinMax::new(&flat));
+            let r = Bricks::rows_of(Quantised::F32(d.clone()), Some(levels));
+            assert!(r.rows && r.voxels() == b.voxels(), "numerators in rows");
+            let rows = Field {
+                data: &[],
+                ..flat.with_bricks(&r)
+            };
+            assert_eq!(MinMax::new(&rows), MinMax::new(&flat));
             for _ in 0..20_000 {
                 // Within [−1, n] per axis, the edges included.
                 let x: [f64; 3] = std::array::from_fn(|a| {
@@ -801,11 +819,16 @@ mod tests {
                         -1.0 + (n + 1.0) * t
                     }
                 });
-                let (want, got) = (flat.sample_voxel(x), bricked.sample_voxel(x));
-                assert!(
-                    (want - got).abs() < 1e-6,
-                    "levels {levels}, at {x:?}: {got} vs {want}"
-                );
+                let want = flat.sample_voxel(x);
+                for (got, how) in [
+                    (bricked.sample_voxel(x), "bricks"),
+                    (rows.sample_voxel(x), "rows"),
+                ] {
+                    assert!(
+                        (want - got).abs() < 1e-6,
+                        "levels {levels}, {how}, at {x:?}: {got} vs {want}"
+                    );
+                }
             }
         }
     }

@@ -46,7 +46,9 @@ impl VoxelLayout {
         match self {
             VoxelLayout::Bricks => false,
             VoxelLayout::Rows => true,
-            VoxelLayout::Auto => matches!(voxels, Quantised::U16 { .. }) && bricks_too_big(voxels.dims()),
+            VoxelLayout::Auto => {
+                matches!(voxels, Quantised::U16 { .. }) && bricks_too_big(voxels.dims())
+            }
         }
     }
 }

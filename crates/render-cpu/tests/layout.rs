@@ -8,7 +8,8 @@ use tvr_frame::{Held, Job, Layout, RegionRenderer, Shading};
 use tvr_render_cpu::{CpuRenderer, Options, VoxelLayout};
 use tvr_scene::{Camera, Decomposition, Light};
 use tvr_slicing::Plan;
-use tvr_testdata::kit::{crop, dense_scene};
+use tvr_testdata::kit::crop;
+use tvr_transfer::{Curve, TransferFunction};
 use tvr_volume::{Densities, Quantised};
 
 /// The held densities of `vol` as `form`: `u8`/`u16` numerators of
@@ -24,7 +25,10 @@ fn numerators(vol: &Densities, levels: Option<f64>) -> (Quantised, Densities) {
         .collect();
     let dens = Densities {
         dims: vol.dims,
-        data: q.iter().map(|&q| tvr_volume::density_of(q as f64, l)).collect(),
+        data: q
+            .iter()
+            .map(|&q| tvr_volume::density_of(q as f64, l))
+            .collect(),
     };
     let dims = vol.dims;
     let voxels = if l <= 255.0 {
@@ -46,7 +50,24 @@ fn numerators(vol: &Densities, levels: Option<f64>) -> (Quantised, Densities) {
 #[test]
 fn rows_render_as_bricks_bit_for_bit() {
     let n = 20;
-    let (vol, tf) = dense_scene(n);
+    // Curves that follow the density (a zero-opacity run too, so skipping
+    // has bricks to skip), so every voxel a sample reads shows.
+    let tf = TransferFunction {
+        curves: [
+            Curve::new(vec![(0.0, 0.2), (1.0, 1.0)]).unwrap(),
+            Curve::new(vec![(0.0, 1.0), (1.0, 0.1)]).unwrap(),
+            Curve::new(vec![(0.0, 0.3), (0.5, 0.9), (1.0, 0.4)]).unwrap(),
+            Curve::new(vec![(0.0, 0.0), (0.15, 0.0), (1.0, 0.6)]).unwrap(),
+        ],
+    };
+    // Densities everywhere, the faces too (where rows clamp and bricks
+    // repeat their apron), no two neighbours alike.
+    let vol = Densities {
+        dims: [n; 3],
+        data: (0..n * n * n)
+            .map(|v| ((v * 7919) % 101) as f32 / 100.0)
+            .collect(),
+    };
     let dims = [n; 3];
     let camera = Camera {
         azimuth: 35.0,

@@ -163,10 +163,7 @@ pub(crate) unsafe fn sample<L: Lanes>(
     let at = match vol.rows {
         Some(([sy, sz], _)) => {
             let (y, z) = (l.splat_i(sy), l.splat_i(sz));
-            let base = l.add_i(
-                l.add_i(l.mul_i(held[2], z), l.mul_i(held[1], y)),
-                held[0],
-            );
+            let base = l.add_i(l.add_i(l.mul_i(held[2], z), l.mul_i(held[1], y)), held[0]);
             [
                 base,
                 l.add_i(base, y),
