@@ -154,26 +154,9 @@ impl<'a> Field<'a> {
             local[a] = h % BRICK;
             f[a] = t;
         }
-        let cell = brick[0] + b.bricks[0] * (brick[1] + b.bricks[1] * brick[2]);
-        let base = cell * APRON * APRON * APRON + local[0] + APRON * (local[1] + APRON * local[2]);
-        let (sy, sz) = (APRON, APRON * APRON);
-        let c = |at: &dyn Fn(usize) -> f64| {
-            trilinear(
-                [
-                    [at(base), at(base + 1)],
-                    [at(base + sy), at(base + sy + 1)],
-                    [at(base + sz), at(base + sz + 1)],
-                    [at(base + sy + sz), at(base + sy + sz + 1)],
-                ],
-                f,
-            )
-        };
-        // The numerators interpolated, then scaled: as the kernels do.
-        match &b.data {
-            BrickData::F32(d) => c(&|i| d[i] as f64),
-            BrickData::U16 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
-            BrickData::U8 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
-        }
+        let c = brick[0] + b.bricks[0] * (brick[1] + b.bricks[1] * brick[2]);
+        let base = c * APRON * APRON * APRON + local[0] + APRON * (local[1] + APRON * local[2]);
+        cell(b, base, [APRON, APRON * APRON], f)
     }
 
     /// [`Self::sample_voxel`] from voxels kept in rows: the lower
@@ -195,23 +178,7 @@ impl<'a> Field<'a> {
             base += h * stride[a];
             f[a] = t;
         }
-        let (sy, sz) = (stride[1], stride[2]);
-        let c = |at: &dyn Fn(usize) -> f64| {
-            trilinear(
-                [
-                    [at(base), at(base + 1)],
-                    [at(base + sy), at(base + sy + 1)],
-                    [at(base + sz), at(base + sz + 1)],
-                    [at(base + sy + sz), at(base + sy + sz + 1)],
-                ],
-                f,
-            )
-        };
-        match &b.data {
-            BrickData::F32(d) => c(&|i| d[i] as f64),
-            BrickData::U16 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
-            BrickData::U8 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
-        }
+        cell(b, base, [stride[1], stride[2]], f)
     }
 
     /// Index of the brick a sample at voxel index `x` falls in, or `None`
@@ -226,6 +193,30 @@ impl<'a> Field<'a> {
             b[a] = (i - m.origin[a]) / BRICK;
         }
         Some(b[0] + m.bricks[0] * (b[1] + m.bricks[1] * b[2]))
+    }
+}
+
+/// The trilinear density of the cell whose lowest voxel is `base` in
+/// `b`'s voxels, its `+y` and `+z` neighbours `[sy, sz]` on (`+x`: the
+/// next voxel): the numerators interpolated, then scaled, as the kernels
+/// do.
+#[inline(always)]
+fn cell(b: &Bricks, base: usize, [sy, sz]: [usize; 2], f: [f64; 3]) -> f64 {
+    let c = |at: &dyn Fn(usize) -> f64| {
+        trilinear(
+            [
+                [at(base), at(base + 1)],
+                [at(base + sy), at(base + sy + 1)],
+                [at(base + sz), at(base + sz + 1)],
+                [at(base + sy + sz), at(base + sy + sz + 1)],
+            ],
+            f,
+        )
+    };
+    match &b.data {
+        BrickData::F32(d) => c(&|i| d[i] as f64),
+        BrickData::U16 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
+        BrickData::U8 { q, levels } => c(&|i| q[i] as f64) * (1.0 / levels),
     }
 }
 
