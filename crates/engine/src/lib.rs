@@ -92,8 +92,9 @@ fn choose(scene: &Scene) -> Result<(Renderer, Option<String>)> {
         tvr_render_gpu::open(want, scene.render.gpu, local_rank())
             .map(|g| Renderer::Gpu(Box::new(g)))
     };
+    let cpu = || CpuRenderer::default().with_layout(scene.render.voxel_layout);
     let r = match scene.render.backend {
-        Backend::Cpu => return Ok((Renderer::Cpu(CpuRenderer::default()), None)),
+        Backend::Cpu => return Ok((Renderer::Cpu(cpu()), None)),
         Backend::Gpu => gpu(Want::Any)?,
         Backend::Auto => match gpu(Want::Hardware) {
             Ok(r) => r,
@@ -102,7 +103,7 @@ fn choose(scene: &Scene) -> Result<(Renderer, Option<String>)> {
                 let why = e.message.trim_end_matches("; use --backend cpu");
                 let line =
                     format!("tvr: backend cpu (auto: {why}; --backend gpu takes a software one)");
-                return Ok((Renderer::Cpu(CpuRenderer::default()), Some(line)));
+                return Ok((Renderer::Cpu(cpu()), Some(line)));
             }
         },
     };

@@ -18,47 +18,33 @@ pub struct CpuRenderer {
     prepared: Option<(MinMax, Bricks)>,
 }
 
-/// How the renderer keeps the held voxels: the same picture either way,
-/// bit for bit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VoxelLayout {
-    /// Bricks with an apron (1.42 of the stored bytes), faster to sample
-    /// (measured on Zen 3: rows take 1.04–1.19 of the bricks' frame time
-    /// on the CT and Visible Human heads), unless they would break the
-    /// memory bound ([`VoxelLayout::ROWS_ABOVE`]); then rows.
-    Auto,
-    /// Always bricks.
-    Bricks,
-    /// Always rows: the held numerators as they are, no second copy.
-    Rows,
-}
+pub use tvr_scene::VoxelLayout;
 
-impl VoxelLayout {
-    /// `Auto` keeps numerators in rows where their bricks would need more
-    /// than 2 bytes a voxel plus this (docs/design.md's bound: 2 bytes a
-    /// voxel + 200 MB for the whole process): 16-bit data of more than
-    /// about 123 M voxels. 8-bit data always fit in bricks; float data
-    /// (no bound) keep bricks.
-    pub const ROWS_ABOVE: usize = 100 << 20;
+/// `VoxelLayout::Auto` keeps numerators in rows where their bricks would
+/// need more than 2 bytes a voxel plus this (docs/design.md's bound: 2
+/// bytes a voxel + 200 MB for the whole process): 16-bit data of more than
+/// about 123 M voxels. 8-bit data always fit in bricks; float data (no
+/// bound) keep bricks. Bricks are faster (measured on Zen 3: rows take
+/// 1.04–1.19 of the bricks' frame time on the CT and Visible Human heads).
+pub const ROWS_ABOVE: usize = 100 << 20;
 
-    /// Whether `voxels` are kept in rows.
-    pub fn rows_for(self, voxels: &Quantised) -> bool {
-        match self {
-            VoxelLayout::Bricks => false,
-            VoxelLayout::Rows => true,
-            VoxelLayout::Auto => {
-                matches!(voxels, Quantised::U16 { .. }) && bricks_too_big(voxels.dims())
-            }
+/// Whether `layout` keeps `voxels` in rows.
+pub fn keeps_rows(layout: VoxelLayout, voxels: &Quantised) -> bool {
+    match layout {
+        VoxelLayout::Bricks => false,
+        VoxelLayout::Rows => true,
+        VoxelLayout::Auto => {
+            matches!(voxels, Quantised::U16 { .. }) && bricks_too_big(voxels.dims())
         }
     }
 }
 
 /// Whether `u16` bricks of a grid of `dims` would take more than 2 bytes
-/// a voxel plus [`VoxelLayout::ROWS_ABOVE`].
+/// a voxel plus [`ROWS_ABOVE`].
 fn bricks_too_big(dims: [usize; 3]) -> bool {
     let cells: usize = crate::field::brick_grid(dims).iter().product();
     let voxels: usize = dims.iter().product();
-    cells * crate::APRON.pow(3) * 2 > 2 * voxels + VoxelLayout::ROWS_ABOVE
+    cells * crate::APRON.pow(3) * 2 > 2 * voxels + ROWS_ABOVE
 }
 
 impl CpuRenderer {
@@ -128,7 +114,7 @@ impl RegionRenderer for CpuRenderer {
         // or in rows (`VoxelLayout`), then the skipping grid is read from it.
         self.prepared = None; // the old volume's copy goes first
         let levels = Some(held.range.1 - held.range.0);
-        let bricks = if self.layout.rows_for(&voxels) {
+        let bricks = if keeps_rows(self.layout, &voxels) {
             Bricks::rows_of(voxels, levels)
         } else {
             Bricks::from_quantised(voxels, levels)
@@ -187,22 +173,28 @@ mod tests {
         assert!(!bricks_too_big([512, 512, 440]));
         assert!(bricks_too_big([512, 512, 480]));
         assert!(bricks_too_big([512, 512, 1877]));
-        let tiny = |q| VoxelLayout::Auto.rows_for(&q);
+        let tiny = |q| keeps_rows(VoxelLayout::Auto, &q);
         let dims = [2, 2, 2];
         assert!(!tiny(Quantised::U16 {
             dims,
             q: vec![0; 8],
             levels: 9.0
         }));
-        assert!(VoxelLayout::Rows.rows_for(&Quantised::U8 {
-            dims,
-            q: vec![0; 8],
-            levels: 9.0
-        }));
-        assert!(!VoxelLayout::Bricks.rows_for(&Quantised::U16 {
-            dims,
-            q: vec![0; 8],
-            levels: 9.0
-        }));
+        assert!(keeps_rows(
+            VoxelLayout::Rows,
+            &Quantised::U8 {
+                dims,
+                q: vec![0; 8],
+                levels: 9.0
+            }
+        ));
+        assert!(!keeps_rows(
+            VoxelLayout::Bricks,
+            &Quantised::U16 {
+                dims,
+                q: vec![0; 8],
+                levels: 9.0
+            }
+        ));
     }
 }

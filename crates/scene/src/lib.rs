@@ -144,6 +144,34 @@ impl Backend {
     }
 }
 
+/// How the CPU renderer keeps the held voxels (`--voxel-layout`, TOML
+/// `voxel_layout`; docs/design.md, "Memory"): the same picture, bit for
+/// bit, either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum VoxelLayout {
+    /// Bricks (faster to sample) unless they would break the memory bound
+    /// (16-bit data above about 123 M voxels), then rows.
+    #[default]
+    Auto,
+    /// Always 8³ bricks with an apron: 1.42 of the stored bytes.
+    Bricks,
+    /// Always rows: the stored bytes (1 a voxel for 8-bit data, 2 for
+    /// 16-bit), about 5–20 % slower frames.
+    Rows,
+}
+
+impl VoxelLayout {
+    /// `auto`, `bricks` or `rows`.
+    pub fn parse(s: &str) -> std::result::Result<VoxelLayout, String> {
+        match s {
+            "auto" => Ok(VoxelLayout::Auto),
+            "bricks" => Ok(VoxelLayout::Bricks),
+            "rows" => Ok(VoxelLayout::Rows),
+            w => Err(format!("expected `auto`, `bricks` or `rows`, found `{w}`")),
+        }
+    }
+}
+
 /// Render settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Render {
@@ -162,6 +190,8 @@ pub struct Render {
     /// The GPU adapter (an index of the machine's adapters); `None`: the
     /// rank's local index modulo the hardware adapters.
     pub gpu: Option<usize>,
+    /// How the CPU renderer keeps the voxels.
+    pub voxel_layout: VoxelLayout,
 }
 
 impl Default for Render {
@@ -174,6 +204,7 @@ impl Default for Render {
             decomposition: Decomposition::ObjDiv,
             backend: Backend::Auto,
             gpu: None,
+            voxel_layout: VoxelLayout::Auto,
         }
     }
 }
@@ -290,6 +321,8 @@ pub struct Overrides {
     pub backend: Option<Backend>,
     /// `--gpu N`
     pub gpu: Option<usize>,
+    /// `--voxel-layout`
+    pub voxel_layout: Option<VoxelLayout>,
 }
 
 impl Overrides {
@@ -469,6 +502,9 @@ impl Scene {
         }
         if let Some(b) = o.backend {
             self.render.backend = b;
+        }
+        if let Some(v) = o.voxel_layout {
+            self.render.voxel_layout = v;
         }
         if o.gpu.is_some() {
             self.render.gpu = o.gpu;

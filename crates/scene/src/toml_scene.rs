@@ -1,7 +1,7 @@
 //! TOML scene files: every setting of a scene in one file (schema in the
 //! README). Relative paths are relative to the scene file.
 
-use crate::{Backend, Decomposition, LightDir, Overrides, Scene, TransferSource};
+use crate::{Backend, Decomposition, LightDir, Overrides, Scene, TransferSource, VoxelLayout};
 use glam::DVec3;
 use serde::Deserialize;
 use std::path::Path;
@@ -72,6 +72,7 @@ struct RenderT {
     threads: Option<usize>,
     backend: Option<String>,
     gpu: Option<usize>,
+    voxel_layout: Option<String>,
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -168,6 +169,10 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
             None => None,
         },
         gpu: r.gpu,
+        voxel_layout: match &r.voxel_layout {
+            Some(v) => Some(VoxelLayout::parse(v).map_err(|m| err("voxel_layout", m))?),
+            None => None,
+        },
     };
     scene.apply(&settings).map_err(|e| {
         // The settings' messages name the flag; a file's name its key.

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use tvr_composite::Compositor;
 use tvr_error::Result;
-use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, Up};
+use tvr_scene::{Backend, DVec3, Decomposition, LightDir, Overrides, Scene, Up, VoxelLayout};
 
 #[derive(Parser)]
 #[command(
@@ -180,6 +180,12 @@ pub struct SceneFlags {
     /// the rank's local index modulo the hardware GPUs].
     #[arg(long, value_name = "N")]
     gpu: Option<usize>,
+    /// How the CPU renderer keeps the voxels: bricks (faster), rows (the
+    /// stored bytes only: 1 a voxel for 8-bit data, 2 for 16-bit, 5–20 %
+    /// slower frames) or auto (bricks unless they would pass 2 bytes a
+    /// voxel) [default: the scene's, else auto].
+    #[arg(long, value_parser = VoxelLayout::parse)]
+    voxel_layout: Option<VoxelLayout>,
     /// Pass-3 compositing over ranks: direct, radixk or reduce.
     #[arg(long, value_parser = Compositor::parse, default_value = "direct")]
     pub compositor: Compositor,
@@ -220,6 +226,7 @@ impl SceneFlags {
             threads: self.threads,
             decomposition: self.decomposition,
             backend: self.backend,
+            voxel_layout: self.voxel_layout,
             gpu: self.gpu,
         }
     }
