@@ -129,3 +129,17 @@ def test_colormap_by_name():
     assert len(tf.red) == 5 and tf.alpha == [(0.0, 0.0), (1.0, 0.4)]
     with pytest.raises(ValueError, match="not a matplotlib colormap"):
         tvr.TransferFunction.from_colormap("no-such-map")
+
+
+def test_voxel_layout_rows_renders_the_cli_picture(tmp_path):
+    # A 16-bit CT head in rows, in bricks and by the binary: the same bits.
+    path = data_file("headsq_quarter/headsq_quarter.nhdr", "test_voxel_layout_rows_renders_the_cli_picture")
+    flags = ["--width", 40, "--height", 36, "--slices", 30, "--shadow-res", 32]
+    want = tvr_npy(tmp_path, path, *flags, "--voxel-layout", "bricks")
+    vol = tvr.read(path)
+    for layout in ("rows", "bricks", "auto"):
+        got = tvr.render(vol, width=40, height=36, slices=30, shadow_res=32, backend="cpu", voxel_layout=layout)
+        assert same(got, want), layout
+    assert np.asarray(want)[..., 3].max() > 0.05
+    with pytest.raises(ValueError, match="`auto`, `bricks` or `rows`"):
+        tvr.render(vol, width=8, height=8, backend="cpu", voxel_layout="tiles")

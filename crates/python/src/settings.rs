@@ -5,7 +5,7 @@
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use tvr_scene::{Backend, DVec3, LightDir, Overrides, Up};
+use tvr_scene::{Backend, DVec3, LightDir, Overrides, Up, VoxelLayout};
 
 /// Settings a frame may change: the camera, the light, the slices.
 pub const VIEW: &[&str] = &[
@@ -27,7 +27,7 @@ pub const VIEW: &[&str] = &[
 ];
 
 /// Settings fixed once the volume is prepared.
-pub const PREPARE: &[&str] = &["range", "threads", "backend", "gpu"];
+pub const PREPARE: &[&str] = &["range", "threads", "backend", "gpu", "voxel_layout"];
 
 fn type_name(v: &Bound<'_, PyAny>) -> String {
     v.get_type()
@@ -121,6 +121,9 @@ pub fn overrides(what: &str, kw: Option<&Bound<'_, PyDict>>, fixed: bool) -> PyR
             "threads" => o.threads = Some(count(&key, &v)?),
             "backend" => o.backend = Some(word::<Backend>(&key, &v, Backend::parse)?),
             "gpu" => o.gpu = Some(count(&key, &v)?),
+            "voxel_layout" => {
+                o.voxel_layout = Some(word::<VoxelLayout>(&key, &v, VoxelLayout::parse)?)
+            }
             _ => {
                 return Err(PyTypeError::new_err(format!(
                     "{what}() got an unexpected keyword argument '{key}'"

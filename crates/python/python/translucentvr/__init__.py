@@ -161,8 +161,8 @@ class Renderer(_tvr.Renderer):
     :class:`Volume` or a :class:`Scene`; ``tf`` a :class:`TransferFunction`
     (None: the scene's curves, or a volume's automatic curves).
     ``settings`` are :func:`render`'s keywords; ``range``, ``threads``,
-    ``backend`` and ``gpu`` are fixed here, the others are the defaults of
-    each frame. One frame runs at a time in a process.
+    ``backend``, ``gpu`` and ``voxel_layout`` are fixed here, the others
+    are the defaults of each frame. One frame runs at a time in a process.
     """
 
     def render(self, **settings) -> Image:
@@ -209,6 +209,7 @@ def render(
     backend: Optional[str] = None,
     threads: Optional[int] = None,
     gpu: Optional[int] = None,
+    voxel_layout: Optional[str] = None,
 ) -> Image:
     """Renders one frame of a :class:`Volume` (with ``tf``, default its
     automatic curves) or a :class:`Scene` (``tf`` replaces its curves),
@@ -234,7 +235,11 @@ def render(
     - ``backend``: "auto" (a hardware GPU if Vulkan finds one, else the
       CPU), "cpu" or "gpu"; ``gpu``: the adapter index;
     - ``threads``: all cores; set once per process (the first render that
-      names it), as the command line sets it once.
+      names it), as the command line sets it once;
+    - ``voxel_layout``: "auto", "bricks" or "rows", how the CPU renderer
+      keeps the voxels (``--voxel-layout``): "rows" holds only the stored
+      bytes (1 a voxel for uint8) for frames 5–20 % slower, the same
+      picture.
 
     The GIL is released while it renders; Ctrl-C raises KeyboardInterrupt
     within a block of slices. Bad settings raise ValueError or TypeError
@@ -245,6 +250,7 @@ def render(
         fov=fov, up=up, slices=slices, shadow_res=shadow_res, light_camera=light_camera,
         light_world=light_world, ambient=ambient, diffuse=diffuse, scattering=scattering,
         background=background, range=range, backend=backend, threads=threads, gpu=gpu,
+        voxel_layout=voxel_layout,
     )
     settings = {k: v for k, v in given.items() if v is not None}
     return Renderer(source, tf, **settings).render()
