@@ -316,28 +316,11 @@ impl Bricks {
     /// integer width of the normalisation range, if it has one), `u8` for
     /// `levels ≤ 255` and `u16` above, else as `f32`.
     pub fn new(field: &Field<'_>, levels: Option<f64>) -> Bricks {
-        let n = field.dims;
-        let bricks = brick_grid(n);
-        let at = |i: usize| field.data[i];
-        let data = match exact_levels(field.data, levels) {
-            Some(levels) if levels <= 255.0 => {
-                let q = |i: usize| numerator(at(i), levels) as u8;
-                BrickData::U8 {
-                    q: brick_copy(n, bricks, U8_PAD, q),
-                    levels,
-                }
-            }
-            Some(levels) => BrickData::U16 {
-                q: brick_copy(n, bricks, 0, |i| numerator(at(i), levels)),
-                levels,
-            },
-            None => BrickData::F32(brick_copy(n, bricks, 0, at)),
+        let d = Densities {
+            dims: field.dims,
+            data: field.data.to_vec(),
         };
-        Bricks {
-            bricks,
-            data,
-            rows: false,
-        }
+        Bricks::from_quantised(Quantised::F32(d), levels)
     }
 
     /// The bricked copy of a renderer's held densities, taking them: the
@@ -349,7 +332,7 @@ impl Bricks {
     pub fn from_quantised(voxels: Quantised, levels: Option<f64>) -> Bricks {
         let n = voxels.dims();
         let bricks = brick_grid(n);
-        let data = match voxels {
+        let data = match narrowed(voxels, levels) {
             Quantised::U8 { q, levels, .. } => BrickData::U8 {
                 q: brick_taking(q, n, bricks, U8_PAD),
                 levels,
@@ -358,7 +341,7 @@ impl Bricks {
                 q: brick_taking(q, n, bricks, 0),
                 levels,
             },
-            Quantised::F32(d) => return Bricks::new(&Field::whole(&d), levels),
+            Quantised::F32(d) => BrickData::F32(brick_taking(d.data, n, bricks, 0)),
         };
         Bricks {
             bricks,
@@ -368,18 +351,16 @@ impl Bricks {
     }
 
     /// The held densities kept as they are, in rows (with [`rows_pad`]
-    /// zeros after them), taking them: numerators stay numerators; `f32`
-    /// densities that are multiples of `1/levels` become `u16` (or `u8`)
-    /// numerators as in [`Bricks::new`], other `f32` stay.
+    /// zeros after them), taking them; `f32` densities narrowed as in
+    /// [`Bricks::from_quantised`].
     pub fn rows_of(voxels: Quantised, levels: Option<f64>) -> Bricks {
         let n = voxels.dims();
-        let bricks = brick_grid(n);
         let pad = rows_pad(n);
         fn padded<T: Default + Clone>(mut v: Vec<T>, pad: usize) -> Vec<T> {
             v.resize(v.len() + pad, T::default());
             v
         }
-        let data = match voxels {
+        let data = match narrowed(voxels, levels) {
             Quantised::U8 { q, levels, .. } => BrickData::U8 {
                 q: padded(q, pad),
                 levels,
@@ -388,26 +369,36 @@ impl Bricks {
                 q: padded(q, pad),
                 levels,
             },
-            Quantised::F32(d) => match exact_levels(&d.data, levels) {
-                Some(l) if l <= 255.0 => BrickData::U8 {
-                    q: padded(
-                        d.data.par_iter().map(|&x| numerator(x, l) as u8).collect(),
-                        pad,
-                    ),
-                    levels: l,
-                },
-                Some(l) => BrickData::U16 {
-                    q: padded(d.data.par_iter().map(|&x| numerator(x, l)).collect(), pad),
-                    levels: l,
-                },
-                None => BrickData::F32(padded(d.data, pad)),
-            },
+            Quantised::F32(d) => BrickData::F32(padded(d.data, pad)),
         };
         Bricks {
-            bricks,
+            bricks: brick_grid(n),
             data,
             rows: true,
         }
+    }
+}
+
+/// `f32` densities as `u8` (`levels ≤ 255`) or `u16` numerators where
+/// every one is exactly `q/levels` (`levels`: the range's integer width,
+/// tried), numerators as they are, other densities as they are.
+fn narrowed(voxels: Quantised, levels: Option<f64>) -> Quantised {
+    let Quantised::F32(d) = voxels else {
+        return voxels;
+    };
+    let dims = d.dims;
+    match exact_levels(&d.data, levels) {
+        Some(l) if l <= 255.0 => Quantised::U8 {
+            dims,
+            q: d.data.par_iter().map(|&x| numerator(x, l) as u8).collect(),
+            levels: l,
+        },
+        Some(l) => Quantised::U16 {
+            dims,
+            q: d.data.par_iter().map(|&x| numerator(x, l)).collect(),
+            levels: l,
+        },
+        None => Quantised::F32(d),
     }
 }
 
@@ -528,22 +519,8 @@ fn fill_slab<T: Copy + Send>(
         });
 }
 
-/// A grid of `n` voxels `at(i)` brick by brick, with `pad` zeros after.
-fn brick_copy<T: Copy + Default + Send>(
-    n: [usize; 3],
-    bricks: [usize; 3],
-    pad: usize,
-    at: impl Fn(usize) -> T + Sync,
-) -> Vec<T> {
-    let slab = APRON * APRON * APRON * bricks[0] * bricks[1];
-    let mut data = vec![T::default(); slab * bricks[2] + pad];
-    for (bz, s) in data[..slab * bricks[2]].chunks_mut(slab).enumerate() {
-        fill_slab(s, bz, n, bricks, &at);
-    }
-    data
-}
-
-/// [`brick_copy`] of the flat voxels `flat`, releasing them as it goes:
+/// The grid of `n` voxels `flat` brick by brick, with `pad` zeros after,
+/// releasing the flat voxels as it goes:
 /// slabs from the top down, and after each the planes no lower slab reads
 /// (all above its first plane) are cut off the flat vector and given back
 /// (`shrink_to_fit`: for a large vector, a shrinking `mremap`). The new

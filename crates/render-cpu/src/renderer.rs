@@ -83,16 +83,20 @@ impl CpuRenderer {
             .prepared
             .as_ref()
             .expect("CpuRenderer::prepare runs before any pass");
-        Field {
-            data: &[],
-            dims: held.dims,
-            origin: held.origin,
-            global: held.global,
-            minmax: None,
-            bricks: None,
-        }
-        .with_minmax(minmax)
-        .with_bricks(bricks)
+        held_field(held, bricks).with_minmax(minmax)
+    }
+}
+
+/// The field of the box `held` whose only copy of the densities is
+/// `bricks`.
+fn held_field<'a>(held: &Held, bricks: &'a Bricks) -> Field<'a> {
+    Field {
+        data: &[],
+        dims: held.dims,
+        origin: held.origin,
+        global: held.global,
+        minmax: None,
+        bricks: Some(bricks),
     }
 }
 
@@ -119,15 +123,7 @@ impl RegionRenderer for CpuRenderer {
         } else {
             Bricks::from_quantised(voxels, levels)
         };
-        let field = Field {
-            data: &[],
-            dims: held.dims,
-            origin: held.origin,
-            global: held.global,
-            minmax: None,
-            bricks: Some(&bricks),
-        };
-        let minmax = MinMax::new(&field);
+        let minmax = MinMax::new(&held_field(held, &bricks));
         self.prepared = Some((minmax, bricks));
         Ok(())
     }

@@ -640,7 +640,7 @@ pub fn density_histogram(d: &[f32]) -> Vec<u64> {
 /// Adds densities `d` to a 256-bin histogram made by [`density_histogram`].
 pub fn add_to_density_histogram(hist: &mut [u64], d: &[f32]) {
     for &v in d {
-        hist[((v * 256.0) as usize).min(255)] += 1;
+        hist[tvr_volume::bin(v)] += 1;
     }
 }
 

@@ -117,37 +117,40 @@ impl Quantised {
                 .map(|q| bin(density_of(q as f64, levels)) as u8)
                 .collect()
         };
-        let count = |f: &(dyn Fn(usize) -> usize + Sync)| -> Vec<u64> {
-            rows.par_iter()
-                .fold(
-                    || vec![0u64; 256],
-                    |mut h, r| {
-                        for i in r.clone() {
-                            h[f(i)] += 1;
-                        }
-                        h
-                    },
-                )
-                .reduce(
-                    || vec![0u64; 256],
-                    |mut a, b| {
-                        a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
-                        a
-                    },
-                )
-        };
         match self {
             Quantised::U8 { q, levels, .. } => {
                 let t = table(*levels, 256);
-                count(&|i| t[q[i] as usize] as usize)
+                count_bins(rows, |i| t[q[i] as usize] as usize)
             }
             Quantised::U16 { q, levels, .. } => {
                 let t = table(*levels, 65536);
-                count(&|i| t[q[i] as usize] as usize)
+                count_bins(rows, |i| t[q[i] as usize] as usize)
             }
-            Quantised::F32(d) => count(&|i| bin(d.data[i])),
+            Quantised::F32(d) => count_bins(rows, |i| bin(d.data[i])),
         }
     }
+}
+
+/// The 256-bin histogram of the voxels `i` in `rows`, voxel `i` in bin
+/// `bin(i)`, on all cores.
+fn count_bins(rows: &[std::ops::Range<usize>], bin: impl Fn(usize) -> usize + Sync) -> Vec<u64> {
+    rows.par_iter()
+        .fold(
+            || vec![0u64; 256],
+            |mut h, r| {
+                for i in r.clone() {
+                    h[bin(i)] += 1;
+                }
+                h
+            },
+        )
+        .reduce(
+            || vec![0u64; 256],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                a
+            },
+        )
 }
 
 /// The histogram bin of density `d`: `⌊256·d⌋`, at most 255.
@@ -176,15 +179,18 @@ fn in_place<T: Copy + Send + Sync>(v: &mut [T], f: impl Fn(T) -> T + Sync + Send
     v.par_iter_mut().for_each(|x| *x = f(*x));
 }
 
-/// `q = clamp(v − lo, 0, w)` of every voxel, into a new vector.
-fn converted<T: Copy + Sync, U: Send>(v: &[T], f: impl Fn(T) -> U + Sync + Send) -> Vec<U> {
-    v.par_iter().map(|&x| f(x)).collect()
+/// `f(v)` of every voxel, into a new vector (`None`: no room for it).
+fn converted<T: Copy + Sync, U: Send>(v: &[T], f: impl Fn(T) -> U + Sync + Send) -> Option<Vec<U>> {
+    let mut out = Vec::new();
+    out.try_reserve_exact(v.len()).ok()?;
+    v.par_iter().map(|&x| f(x)).collect_into_vec(&mut out);
+    Some(out)
 }
 
 /// `f(v)` of every stored value taken as an integer, into a new vector
 /// (on all cores). Float values would be truncated: [`Volume::quantise`]
 /// never passes float data here.
-fn converted_ints<U: Send>(s: &Samples, f: impl Fn(i64) -> U + Sync + Send) -> Vec<U> {
+fn converted_ints<U: Send>(s: &Samples, f: impl Fn(i64) -> U + Sync + Send) -> Option<Vec<U>> {
     match s {
         Samples::U8(v) => converted(v, |x| f(x as i64)),
         Samples::I8(v) => converted(v, |x| f(x as i64)),
@@ -217,18 +223,14 @@ impl Volume {
         let q = move |v: i64| (v - lo).clamp(0, w);
         let levels = w as f64;
         let narrow = w <= 255;
-        let fail = |n: usize| {
+        // A conversion into a new vector: its room first, as one clear
+        // error rather than an abort.
+        let n = self.samples.len();
+        let fail = || {
             FileError::new(
                 &self.path,
                 format!("cannot allocate densities for {n} voxels"),
             )
-        };
-        let n = self.samples.len();
-        let try_alloc = |bytes: usize| -> Result<()> {
-            // A conversion into a new vector: its room first, as one clear
-            // error rather than an abort.
-            let mut probe: Vec<u8> = Vec::new();
-            probe.try_reserve_exact(bytes).map_err(|_| fail(n))
         };
         Ok(match self.samples {
             Samples::U8(mut v) if narrow => {
@@ -252,13 +254,11 @@ impl Volume {
                 Quantised::U16 { dims, q: v, levels }
             }
             samples if narrow => {
-                try_alloc(n)?;
-                let q = converted_ints(&samples, |x| q(x) as u8);
+                let q = converted_ints(&samples, |x| q(x) as u8).ok_or_else(fail)?;
                 Quantised::U8 { dims, q, levels }
             }
             samples => {
-                try_alloc(2 * n)?;
-                let q = converted_ints(&samples, |x| q(x) as u16);
+                let q = converted_ints(&samples, |x| q(x) as u16).ok_or_else(fail)?;
                 Quantised::U16 { dims, q, levels }
             }
         })
